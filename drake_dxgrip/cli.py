@@ -9,6 +9,9 @@ Subcommands:
   the file).
 - ``dxgrip simulate SCENARIO.yaml`` or ``--scenario NAME``: simulate the DxGrip-II station
   (``--object SPEC``, ``--duration``, ``--meshcat``, ``--html out.html``, ``--json``).
+- ``dxgrip explore [--scenario explore|explore_tactile|NAME] [SCENARIO.yaml]``: roll an object
+  between the pads, estimate its pose, fit its shape (``--out recon.npz``, ``--mesh
+  recon.obj``, ``--plot``, ``--html``, ``--json``: samples, coverage, accuracy, pose drift).
 """
 
 from __future__ import annotations
@@ -116,18 +119,10 @@ def _plan(args) -> int:
     return 0
 
 
-def _simulate(args) -> int:
-    import time
-
-    import numpy as np
-    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-
-    from drake_dxgrip.station import (
-        MakeDxGripStation,
-        load_named_station_scenario,
-        load_station_scenario,
-        station_plant,
-    )
+def _station_scenario(args, default_name):
+    """The station scenario of a file or a name, with --object, --duration and
+    --scenario-text merged over it."""
+    from drake_dxgrip.station import load_named_station_scenario, load_station_scenario
 
     extra = []
     if args.object:
@@ -137,9 +132,63 @@ def _simulate(args) -> int:
     if args.scenario_text:
         extra.append(args.scenario_text)
     if args.scenario_file:
-        scenario = load_station_scenario(args.scenario_file, name=args.scenario, text=extra)
+        return load_station_scenario(args.scenario_file, name=args.scenario, text=extra)
+    return load_named_station_scenario(args.scenario or default_name, text=extra)
+
+
+def _explore(args) -> int:
+    from drake_dxgrip.explore import reconstruction_mesh, run_exploration, save_reconstruction
+
+    scenario = _station_scenario(args, "explore")
+    meshcat = None
+    if args.meshcat or args.html:
+        from pydrake.geometry import Meshcat
+
+        meshcat = Meshcat()
+        if args.meshcat:
+            print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr)
+    bar = _Progress(enabled=not args.quiet)
+    result = run_exploration(scenario, meshcat=meshcat, progress=lambda t, total: bar(
+        int(round(100 * t / total)), 100, f"t = {t:.1f} s of {total:.1f} s"))
+    bar.close()
+    if meshcat is not None and args.html:
+        with open(args.html, "w") as f:
+            f.write(meshcat.StaticHtml())
+    if result.fit is not None:
+        if args.out:
+            save_reconstruction(args.out, result, scenario)
+        if args.mesh and result.X_OE is not None:
+            reconstruction_mesh(result.fit, result.X_OE).export(args.mesh)
+        if args.plot and result.X_OE is not None:
+            from drake_dxgrip.plotting import plot_reconstruction
+
+            plot_reconstruction(result, scenario.object, args.plot)
+    summary = {"scenario": args.scenario_file or args.scenario or "explore",
+               "object": scenario.object, **result.summary(),
+               "out": args.out, "mesh": args.mesh, "html": args.html, "plot": args.plot}
+    if args.json:
+        print(json.dumps(summary, indent=1))
     else:
-        scenario = load_named_station_scenario(args.scenario or "Defaults", text=extra)
+        for key, value in summary.items():
+            print(f"{key:>24}: {value}")
+    if result.grasp_lost_at is not None:
+        print(f"dxgrip explore: the grasp was lost at t = {result.grasp_lost_at:.3f} s; "
+              f"the {result.samples} samples taken until then were kept", file=sys.stderr)
+    if result.fit is None:
+        print(f"dxgrip explore: no reconstruction: {result.fit_error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _simulate(args) -> int:
+    import time
+
+    import numpy as np
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+    from drake_dxgrip.station import MakeDxGripStation, station_plant
+
+    scenario = _station_scenario(args, "Defaults")
     meshcat = None
     if args.meshcat or args.html:
         from pydrake.geometry import Meshcat
@@ -236,6 +285,23 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     sim.add_argument("--quiet", action="store_true", help="no progress display")
     sim.set_defaults(func=_simulate)
+
+    ex = sub.add_parser("explore", help="explore an object by rolling and reconstruct it")
+    ex.add_argument("scenario_file", nargs="?", help="station scenario YAML file")
+    ex.add_argument("--scenario", help="a named scenario (default: explore; explore_tactile "
+                                       "senses the contacts from the force/torque sensors)")
+    ex.add_argument("--object", help="sphere:R, ellipsoid:A,B,C, cone_sphere, "
+                                     "harmonics:PATH.npz (m)")
+    ex.add_argument("--scenario-text", help="YAML merged over the scenario")
+    ex.add_argument("--duration", type=float, help="simulated seconds")
+    ex.add_argument("--out", help="write the reconstruction (coefficients, settings) .npz")
+    ex.add_argument("--mesh", help="write the reconstruction as a mesh in the object's frame")
+    ex.add_argument("--plot", help="write a PNG of the samples and the radial error")
+    ex.add_argument("--meshcat", action="store_true", help="visualize live in Meshcat")
+    ex.add_argument("--html", help="write a self-contained Meshcat replay here")
+    ex.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    ex.add_argument("--quiet", action="store_true", help="no progress display")
+    ex.set_defaults(func=_explore)
     return parser
 
 

@@ -145,3 +145,28 @@ class GraspForceController(LeafSystem):
 
     def get_grasp_lost_output_port(self):
         return self._lost
+
+
+class SqueezeForce(LeafSystem):
+    """The grasp's squeeze: the smaller of the two pads' normal forces.
+
+    .. pydrake_system::
+
+        name: SqueezeForce
+        input_ports:
+        - upper_normal_force
+        - lower_normal_force
+        output_ports:
+        - squeeze
+
+    With the jaw normals vertical the lower pad also carries the object's weight, and an
+    object dropped onto it gives an impact spike before the upper pad touches; the smaller
+    force is the one both pads press with, whatever the flange's orientation (newtons).
+    """
+
+    def __init__(self):
+        super().__init__()
+        self._ports = [self.DeclareVectorInputPort(f"{s}_normal_force", 1)
+                       for s in ("upper", "lower")]
+        self.DeclareVectorOutputPort("squeeze", 1, lambda c, out: out.SetFromVector(
+            [min(float(p.Eval(c)[0]) for p in self._ports)]))

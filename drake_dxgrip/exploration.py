@@ -17,10 +17,10 @@ the first grasped update), or at a pose given with
 the evaluation's business (it knows the true initial pose: ``X_OE = X_WO(t0)^-1 X_WE(t0)``).
 
 :func:`make_exploration_task` writes random, smooth, seeded jaw-offset and pad-angle knots for
-the station's :class:`~drake_dxgrip.station.TaskSpec`; :func:`MakeExplorationDiagram` wires a
-station and a reconstructor together.  :class:`ExplorationController` is the closed-loop
-version (steering contacts back towards the pad centres), which the station cannot take yet
-(its offset and pad commands are internal trajectory sources).
+the station's :class:`~drake_dxgrip.station.TaskSpec` (open loop; such random paths sweep the
+object poorly: see :mod:`drake_dxgrip.explorer`); :func:`MakeExplorationDiagram` wires a
+station and a reconstructor together, optionally with the closed-loop figure-eight
+:class:`~drake_dxgrip.explorer.ExplorationController`.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from drake_dxgrip.errors import ExplorationError
+from drake_dxgrip.explorer import ExplorationController  # noqa: F401 - re-exported
 from drake_dxgrip.gripper import SIDES, dxgrip_geometry
 from drake_dxgrip.station import MakeDxGripStation, TaskSpec
 
@@ -324,10 +325,33 @@ class ShapeReconstructor(LeafSystem):
             x[_O] = x[_O0] = 0.5 * (points[0] + points[1])
             x[_R] = x[_R0] = np.eye(3).ravel(order="F")
             x[_T0] = context.get_time()
+        # The object's angular velocity now, from the pads' material velocities at the contacts.
+        velocities = []
+        for pad, c in zip(self._pads, points):
+            V_WP = self._plant.EvalBodySpatialVelocityInWorld(self._scratch, pad)
+            p_WPo = self._plant.EvalBodyPoseInWorld(self._scratch, pad).translation()
+            velocities.append(V_WP.translational() + np.cross(V_WP.rotational(), c - p_WPo))
+        X_WPl = self._plant.EvalBodyPoseInWorld(self._scratch, self._pads[1])
+        n_W = X_WPl.rotation().col(2)
+        w_lower = self._plant.EvalBodySpatialVelocityInWorld(self._scratch,
+                                                             self._pads[1]).rotational()
+        w = solve_angular_velocity(points[0], points[1], velocities[0], velocities[1], n_W,
+                                   float(w_lower @ n_W))
         o = x[_O].copy()
         R = x[_R].reshape(3, 3, order="F")
+        if x[_T0] < context.get_time() - 1e-12:
+            # Propagate from the previous update over the step that led to this state: a
+            # discrete plant's velocities are those of the step ending now (q_k = q_{k-1} +
+            # dt N(q) v_k), so these rates belong to that interval.
+            dt = self._period
+            o = o + dt * np.mean([v + np.cross(w, o - c) for v, c in zip(velocities, points)],
+                                 axis=0)
+            R = rotation_increment(w, dt) @ R
+            u, _, vt = np.linalg.svd(R)
+            R = u @ vt
+        x[_O], x[_R], x[_W] = o, R.ravel(order="F"), w
 
-        # Sample at the current estimate (the points and the pose refer to the same instant).
+        # Sample at the estimate of this instant.
         if grasped:
             p_E = np.array([R.T @ (c - o) for c in points])
             self._sink.add(p_E.copy())
@@ -340,28 +364,6 @@ class ShapeReconstructor(LeafSystem):
                 if norm > 0:
                     grid[self._directions @ (p / norm) >= self._cos_coverage] = 1.0
             covered.SetFromVector(grid)
-
-        # Propagate over the next period with the pads' material velocities at the contacts.
-        velocities = []
-        for pad, c in zip(self._pads, points):
-            V_WP = self._plant.EvalBodySpatialVelocityInWorld(self._scratch, pad)
-            p_WPo = self._plant.EvalBodyPoseInWorld(self._scratch, pad).translation()
-            velocities.append(V_WP.translational() + np.cross(V_WP.rotational(), c - p_WPo))
-        X_WPl = self._plant.EvalBodyPoseInWorld(self._scratch, self._pads[1])
-        n_W = X_WPl.rotation().col(2)
-        w_lower = self._plant.EvalBodySpatialVelocityInWorld(self._scratch,
-                                                             self._pads[1]).rotational()
-        w = solve_angular_velocity(points[0], points[1], velocities[0], velocities[1], n_W,
-                                   float(w_lower @ n_W))
-        o_dot = np.mean([v + np.cross(w, o - c) for v, c in zip(velocities, points)], axis=0)
-        dt = self._period
-        # o follows the rotation exactly over the step (a rigid motion about the contact
-        # midpoint's velocity), then R by the exponential map; re-orthonormalised.
-        x[_O] = o + o_dot * dt
-        R_new = rotation_increment(w, dt) @ R
-        u, _, vt = np.linalg.svd(R_new)
-        x[_R] = (u @ vt).ravel(order="F")
-        x[_W] = w
         estimate.SetFromVector(x)
 
 
@@ -438,88 +440,12 @@ def make_exploration_task(duration: float, seed: int = 0, *, start: float = 0.6,
                     lower_pad=[float(a) for a in pads[:, 1]])
 
 
-class ExplorationController(LeafSystem):
-    """Closed-loop exploration: random smooth pad motion, re-centring contacts near the edge.
-
-    .. pydrake_system::
-
-        name: ExplorationController
-        input_ports:
-        - upper_centroid_S
-        - lower_centroid_S
-        output_ports:
-        - offset
-        - pad_angles
-
-    ``{upper,lower}_centroid_S`` (3,): tactile centroids in the sensor frames (metres, NaN
-    without contact; the pad axis is the sensor's z axis).  ``offset`` (1,) metres: the jaw
-    offset command; ``pad_angles`` (2,) radians about the flange's z axis (the station's task
-    convention).  Each period the commanded rates follow a smoothed random walk (seeded; the
-    generator lives in the Context), except that when a centroid is farther than
-    ``recentre_fraction * pad_radius`` from its pad's axis the offset rate is set to move the
-    contacts back towards the centre (a contact moves by half the offset change, opposite on
-    the two pads: upper ``-d/2``, lower ``+d/2`` along the flange's x axis).
-
-    :func:`MakeExplorationDiagram` with ``closed_loop=True`` drives the station with it.
-
-    Parameters
-    ----------
-    period : float
-        Seconds.
-    seed : int
-    offset_speed, pad_rate : float
-        m/s and rad/s (caps of the rates).
-    pad_radius : float, optional
-        Metres (the model's by default).
-    recentre_fraction : float
-    """
-
-    def __init__(self, *, period: float = 0.01, seed: int = 0, offset_speed: float = 0.02,
-                 pad_rate: float = 0.8, pad_radius: float | None = None,
-                 recentre_fraction: float = 0.6):
-        super().__init__()
-        self._period = float(period)
-        self._speed, self._pad_rate = float(offset_speed), float(pad_rate)
-        radius = dxgrip_geometry().pad_radius if pad_radius is None else float(pad_radius)
-        self._edge = recentre_fraction * radius
-        self._limit = radius
-        self._ports = [self.DeclareVectorInputPort(f"{s}_centroid_S", 3) for s in SIDES]
-        # [offset, angle_u, angle_l, rate, pad rate u, pad rate l]
-        self._cmd = self.DeclareDiscreteState(6)
-        self._rng = self.DeclareAbstractState(AbstractValue.Make(np.random.default_rng(seed)))
-        self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
-        self.DeclareVectorOutputPort(
-            "offset", 1, lambda c, o: o.SetFromVector(c.get_discrete_state(self._cmd).value()[:1]),
-            prerequisites_of_calc={self.xd_ticket()})
-        self.DeclareVectorOutputPort(
-            "pad_angles", 2,
-            lambda c, o: o.SetFromVector(c.get_discrete_state(self._cmd).value()[1:3]),
-            prerequisites_of_calc={self.xd_ticket()})
-
-    def _update(self, context, state):
-        rng = state.get_mutable_abstract_state(self._rng).get_mutable_value()
-        x = context.get_discrete_state(self._cmd).value().copy()
-        alpha = 0.3
-        x[3] = np.clip((1 - alpha) * x[3] + 2 * alpha * self._speed * rng.uniform(-1, 1),
-                       -self._speed, self._speed)
-        x[4:6] = np.clip((1 - alpha) * x[4:6] + 2 * alpha * self._pad_rate * rng.uniform(-1, 1, 2),
-                         -self._pad_rate, self._pad_rate)
-        c_u, c_l = (port.Eval(context) for port in self._ports)
-        for c, sign in ((c_u, -1.0), (c_l, 1.0)):
-            if np.all(np.isfinite(c)) and np.hypot(c[0], c[1]) > self._edge and c[0] != 0:
-                # The offset moves this contact by sign * d(offset) / 2 along x: steer its x
-                # back towards the pad's axis at full speed (y is left to the pad rotation).
-                x[3] = -np.sign(sign * c[0]) * self._speed
-        x[0] = np.clip(x[0] + x[3] * self._period, -self._limit, self._limit)
-        x[1:3] = x[1:3] + x[4:6] * self._period
-        state.get_mutable_discrete_state(self._cmd).SetFromVector(x)
-
-
 # --------------------------------------------------------------------------- diagram
 
 
 def MakeExplorationDiagram(scenario, sink, *, use_tactile: bool = False, meshcat=None,
                            closed_loop: bool = False, seed: int = 0,
+                           controller_options: dict | None = None,
                            **reconstructor_options):
     """The station with a :class:`ShapeReconstructor` attached, in an outer Diagram.
 
@@ -532,8 +458,9 @@ def MakeExplorationDiagram(scenario, sink, *, use_tactile: bool = False, meshcat
         Contacts from the tactile sensors' centroids rather than the contact results.
     meshcat : Meshcat, optional
     closed_loop : bool
-        Drive the jaws with an :class:`ExplorationController` (seeded with ``seed``) fed by
-        the tactile centroids, instead of the scenario's task knots.
+        Drive the jaws with a :class:`~drake_dxgrip.explorer.ExplorationController` (seeded
+        with ``seed``; ``controller_options`` passed to it) fed by the tactile centroids,
+        instead of the scenario's task knots.
     **reconstructor_options
         Passed to :class:`ShapeReconstructor` (``period`` defaults to the plant's step).
 
@@ -549,13 +476,16 @@ def MakeExplorationDiagram(scenario, sink, *, use_tactile: bool = False, meshcat
     if closed_loop:
         controller = builder.AddNamedSystem(
             "explorer", ExplorationController(period=scenario.plant_config.time_step or 3e-3,
-                                              seed=seed))
+                                              seed=seed, **(controller_options or {})))
         for side in SIDES:
             builder.Connect(station.GetOutputPort(f"{side}_tactile.centroid_S"),
                             controller.GetInputPort(f"{side}_centroid_S"))
         builder.Connect(controller.GetOutputPort("offset"), station.GetInputPort("jaw.offset"))
         builder.Connect(controller.GetOutputPort("pad_angles"),
                         station.GetInputPort("jaw.pad_angles"))
+        builder.Connect(controller.GetOutputPort("pad_rates"),
+                        station.GetInputPort("jaw.pad_rates"))
+        builder.ExportOutput(controller.GetOutputPort("path_point_P"), "explorer.path_point_P")
     plant = station.GetSubsystemByName("plant")
     reconstructor_options.setdefault("period", scenario.plant_config.time_step or 3e-3)
     recon = builder.AddNamedSystem("reconstructor", ShapeReconstructor(

@@ -73,3 +73,51 @@ def _draw_obstacles(ax, obstacles, xy):
     if obstacles.workspace is not None and np.isfinite(obstacles.workspace.radius):
         ws = obstacles.workspace
         ax.add_patch(Circle(ws.center, ws.radius, fill=False, ls="--", color="0.4"))
+
+
+def plot_reconstruction(result, object_spec, path_png):
+    """Write a PNG of an exploration: the samples in the object's frame O (3-D), and maps over
+    azimuth and elevation of O of the fit's radial error against the true object and of the
+    fit's posterior standard deviation (where more exploration is needed).
+
+    Parameters
+    ----------
+    result : drake_dxgrip.explore.ExplorationResult
+        With a fit and ``X_OE``.
+    object_spec : str
+        The true object (for the error map).
+    path_png : str or Path
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from drake_dxgrip.explore import ray_exit, true_radius
+
+    X_OE = result.X_OE
+    p_O = result.points_E @ X_OE.rotation().matrix().T + X_OE.translation()
+    u, v = np.meshgrid(np.linspace(-np.pi, np.pi, 121), np.linspace(-1.5, 1.5, 61))
+    d_O = np.stack([np.cos(v) * np.cos(u), np.cos(v) * np.sin(u), np.sin(v)], -1).reshape(-1, 3)
+    error = (ray_exit(result.fit, X_OE, d_O) - true_radius(object_spec, d_O)).reshape(u.shape)
+    d_E = d_O @ X_OE.rotation().matrix()
+    std = result.fit.radius_std(np.arctan2(d_E[:, 1], d_E[:, 0]),
+                                np.arcsin(np.clip(d_E[:, 2], -1, 1))).reshape(u.shape)
+    fig = plt.figure(figsize=(15, 4.5))
+    ax = fig.add_subplot(1, 3, 1, projection="3d")
+    step = max(1, len(p_O) // 3000)
+    ax.scatter(*(1e3 * p_O[::step]).T, s=1, c=np.arange(len(p_O))[::step], cmap="viridis")
+    ax.set_title(f"{len(p_O)} samples in O (mm), coloured by time")
+    ax.set_box_aspect((1, 1, 1))
+    for k, (values, title) in enumerate(((1e3 * error, "radial error (mm)"),
+                                         (1e3 * std, "posterior std (mm)"))):
+        ax = fig.add_subplot(1, 3, 2 + k)
+        mesh = ax.pcolormesh(np.degrees(u), np.degrees(v), values, shading="auto",
+                             cmap="coolwarm" if k == 0 else "magma")
+        fig.colorbar(mesh, ax=ax)
+        ax.set_xlabel("azimuth in O (deg)")
+        ax.set_ylabel("elevation in O (deg)")
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path_png, dpi=110)
+    plt.close(fig)

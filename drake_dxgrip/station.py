@@ -8,7 +8,9 @@
   :class:`~drake_dxgrip.sensors.IntrinsicTactileSensor` per jaw, tared for the weight of the
   pad side (constant: the jaws never turn);
 - the :class:`~drake_dxgrip.controllers.GraspForceController` closing the jaws in guarded mode
-  and holding the grasp force measured on the lower (soft-finger) pad;
+  and holding the grasp force, the smaller of the two pads' normal forces
+  (:class:`~drake_dxgrip.controllers.SqueezeForce`: the lower pad also carries the weight when
+  the jaw normals are vertical);
 - ``TrajectorySource``s of ``PiecewisePolynomial``s for the jaw offset and the pad angles (the
   scenario's task knots);
 - the jaw kinematics (separation, offset) -> crank angles, feeding the plant's own PD-controlled
@@ -20,7 +22,7 @@
 Exported ports (``"{system}.{port}"``): ``plant.state``, ``plant.contact_results``,
 ``plant.body_poses``, ``{upper,lower}_ft.wrench_S``, ``{upper,lower}_tactile.centroid_S`` /
 ``.normal_force`` / ``.tangential_force_S`` / ``.torsion`` / ``.in_contact``,
-``grasp.separation``, ``grasp.mode``, ``grasp.grasp_lost``, ``jaw.offset``.  With
+``grasp.separation``, ``grasp.mode``, ``grasp.grasp_lost``, ``grasp.squeeze``, ``jaw.offset``.  With
 ``external_task=True`` the jaw offset and pad angles are inputs instead: ``jaw.offset``,
 ``jaw.pad_angles``, ``jaw.pad_rates`` (optional).
 """
@@ -42,7 +44,7 @@ from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 from pydrake.visualization import ApplyVisualizationConfig, VisualizationConfig
 
-from drake_dxgrip.controllers import GraspForceController, GraspForceParams
+from drake_dxgrip.controllers import GraspForceController, GraspForceParams, SqueezeForce
 from drake_dxgrip.errors import DxGripError, ScenarioError
 from drake_dxgrip.gripper import (
     SIDES,
@@ -98,6 +100,29 @@ class ForceTorqueSpec:
 
 
 @dataclass
+class ExplorationSpec:
+    """Exploration and reconstruction settings (``dxgrip explore``; ignored by the station)."""
+
+    # Contacts from "contact_results" (exact hydroelastic contact surfaces) or "tactile"
+    # (intrinsic tactile sensing from the force/torque sensors).
+    contacts: str = "contact_results"
+    # Harmonic degree L of the fit, its regularisation ("gcv" or a number lambda >= 0 as a
+    # string) and smoothness order p of D = diag((l (l + 1))^p).
+    degree: int = 9
+    regularization: str = "gcv"
+    smoothness_order: int = 1
+    # The figure-eight gait (drake_dxgrip.explorer.ExplorationController): contact speed on
+    # the pad (m/s), largest excursion from a pad's centre (m), figure-eights per sweep.
+    speed: float = 0.05
+    sweep_radius: float = 0.015
+    loops_per_sweep: int = 12
+    # Seed of the gait's random orientations.
+    seed: int = 0
+    # When the gait starts and the pose estimate and sampling begin (the grasp has settled), s.
+    start_time: float = 0.7
+
+
+@dataclass
 class StationScenario:
     """A DxGrip-II simulation: Drake's configs under their own names, then the station's."""
 
@@ -134,6 +159,8 @@ class StationScenario:
     ft_sensor: ForceTorqueSpec = field(default_factory=ForceTorqueSpec)
     # Simulated time, seconds.
     duration_s: float = 2.0
+    # Exploration and reconstruction (dxgrip explore).
+    exploration: ExplorationSpec = field(default_factory=ExplorationSpec)
 
 
 def load_station_scenario(filename=None, *, name=None, text=None) -> StationScenario:
@@ -200,6 +227,22 @@ def _validate(s: StationScenario):
     if len(s.ft_sensor.bias) != 6:
         raise ScenarioError(f"scenario field 'ft_sensor.bias' needs 6 numbers, got "
                             f"{s.ft_sensor.bias}")
+    e = s.exploration
+    if e.contacts not in ("contact_results", "tactile"):
+        raise ScenarioError(f"scenario field 'exploration.contacts' must be 'contact_results' "
+                            f"or 'tactile', got {e.contacts!r}")
+    if e.regularization != "gcv":
+        try:
+            lam = float(e.regularization)
+        except ValueError:
+            lam = -1.0
+        if not lam >= 0:
+            raise ScenarioError(f"scenario field 'exploration.regularization' must be 'gcv' or "
+                                f"a number >= 0, got {e.regularization!r}")
+    if not (e.speed > 0 and e.sweep_radius > 0 and e.loops_per_sweep >= 1
+            and e.start_time >= 0 and e.degree >= 0):
+        raise ScenarioError(f"scenario field 'exploration' needs speed, sweep_radius > 0, "
+                            f"loops_per_sweep >= 1, start_time >= 0, degree >= 0; got {e}")
     try:
         s.grasp.validate()
     except DxGripError as exc:
@@ -340,8 +383,12 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
             builder.ExportOutput(tactile.GetOutputPort(port), f"{side}_tactile.{port}")
 
     grasp = builder.AddNamedSystem("grasp", GraspForceController(scenario.grasp))
-    builder.Connect(builder.GetSubsystemByName("lower_tactile").GetOutputPort("normal_force"),
-                    grasp.get_normal_force_input_port())
+    squeeze = builder.AddNamedSystem("squeeze", SqueezeForce())
+    for side in SIDES:
+        builder.Connect(builder.GetSubsystemByName(f"{side}_tactile").GetOutputPort("normal_force"),
+                        squeeze.GetInputPort(f"{side}_normal_force"))
+    builder.Connect(squeeze.get_output_port(), grasp.get_normal_force_input_port())
+    builder.ExportOutput(squeeze.get_output_port(), "grasp.squeeze")
     jaw = builder.AddNamedSystem("jaw", JawCommand())
     builder.Connect(grasp.get_separation_output_port(), jaw.GetInputPort("separation"))
     if external_task:

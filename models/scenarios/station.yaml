@@ -85,3 +85,30 @@ task_knots:
     upper_pad: [0.0, 0.0, 0.3, 0.3]
     lower_pad: [0.0, 0.0, -0.3, -0.3]
   duration_s: 2.0
+
+# Explore an unknown object by rolling it between the pads (dxgrip explore): the jaw normals
+# vertical (the object rests on the lower pad while the jaws close: closing on a free object
+# with horizontal normals lets it fall some 7 mm first), guarded closing, then the
+# figure-eight gait of drake_dxgrip.explorer for 20 s.  Contacts from the exact contact
+# results (the centroids of the hydroelastic contact surfaces).  The grasp's admittance is
+# 2.5x the default so that the jaws follow the ellipsoid's changing width (up to about
+# 2 cm/s while rolling).
+explore:
+  object: ellipsoid:0.03,0.025,0.022
+  object_rpy_deg: [0, 0, 0]
+  flange_rpy_deg: [0, 0, 0]
+  grasp: {initial_separation: 0.0445, grasp_force: 5.0, admittance: 0.005}
+  duration_s: 20.0
+  exploration: {contacts: contact_results, degree: 9, regularization: gcv}
+
+# The same with intrinsic tactile sensing: the contacts from the force/torque sensors'
+# wrenches, the sensors with noise of 1 % of full scale (full scale taken as 20 N and
+# 0.2 N m, a Nano17-class sensor: 0.2 N and 0.002 N m standard deviations).
+explore_tactile:
+  object: ellipsoid:0.03,0.025,0.022
+  object_rpy_deg: [0, 0, 0]
+  flange_rpy_deg: [0, 0, 0]
+  grasp: {initial_separation: 0.0445, grasp_force: 5.0, admittance: 0.005}
+  ft_sensor: {noise_std_force: 0.2, noise_std_torque: 0.002, seed: 0}
+  duration_s: 20.0
+  exploration: {contacts: tactile, degree: 9, regularization: gcv}
