@@ -25,15 +25,18 @@ station and a reconstructor together, optionally with the closed-loop figure-eig
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from drake_dxgrip.errors import ExplorationError
+from drake_dxgrip.errors import ExplorationError, ReconstructionError
 from drake_dxgrip.explorer import ExplorationController  # noqa: F401 - re-exported
 from drake_dxgrip.gripper import SIDES, dxgrip_geometry
+from drake_dxgrip.reconstruction import OnlineSphericalHarmonicFit
 from drake_dxgrip.station import MakeDxGripStation, TaskSpec
 
 # Layout of the "estimate" discrete-state group.
@@ -103,6 +106,35 @@ def solve_angular_velocity(p_WC1, p_WC2, v_WC1, v_WC2, n_W, w_spin) -> np.ndarra
     return w
 
 
+def deepest_contact_point(surface, n_W, line_tolerance: float | None = None):
+    """The contact point of a pad--object hydroelastic contact surface, metres in W.
+
+    The surface's centroid lies inside a convex object by about half the patch's depth (the
+    patch is curved with the object: 0.3-0.5 mm for a 25 mm object at 5 N on the 1 MPa pads),
+    which biases the shape samples inwards and, through the shortened contact--contact
+    distance, scales the estimated rolling rate.  The object's point that touches, its support
+    point along the pad's normal, is the patch's deepest point into the pad: the centroid is
+    moved along the pad's outward normal ``n_W`` (towards the object) to the plane of the
+    patch's deepest vertex.  (For a rigid object the patch's vertices lie on the object's
+    surface mesh, within its chordal sag of the true surface.)
+
+    With ``line_tolerance`` (metres) it also returns the patch's vertices within that depth of
+    the deepest, (k, 3): where the object touches along a line or a flat (a cone's generator)
+    they all lie on its surface, and are more samples of it.
+    """
+    mesh = surface.tri_mesh_W() if surface.is_triangle() else surface.poly_mesh_W()
+    n = np.asarray(n_W, float)
+    vertices = np.array([np.asarray(mesh.vertex(i), float).ravel()
+                         for i in range(mesh.num_vertices())])
+    heights = vertices @ n
+    depth = float(heights.min())
+    c = np.asarray(surface.centroid(), float).ravel()
+    point = c + n * (depth - c @ n)
+    if line_tolerance is None:
+        return point
+    return point, vertices[heights <= depth + line_tolerance]
+
+
 class ShapeReconstructor(LeafSystem):
     """Object-pose estimation by no-slip rolling and body-frame contact sampling.
 
@@ -114,6 +146,8 @@ class ShapeReconstructor(LeafSystem):
         - contact_results
         - upper_centroid_S
         - lower_centroid_S
+        - upper_normal_force
+        - lower_normal_force
         - normal_force
         output_ports:
         - estimated_pose
@@ -122,14 +156,18 @@ class ShapeReconstructor(LeafSystem):
         - coverage
         - points_E
         - angular_velocity_W
+        - coefficients
 
     ``state``: the plant's state vector (the station's ``plant.state``).  ``contact_results``:
     the plant's ``ContactResults`` (``plant.contact_results``; declared unless
-    ``use_tactile``): the contact point on a pad is
-    the centroid of the pad--object hydroelastic surface (or the point-pair contact point).
+    ``use_tactile``): the contact point on a pad is the pad--object hydroelastic surface's
+    centroid moved to the plane of its deepest point (:func:`deepest_contact_point`), or the
+    point-pair contact point.
     ``{upper,lower}_centroid_S`` (3,): the tactile centroids in the sensor frames
     (``{s}_tactile.centroid_S``, NaN when not in contact), declared instead when
-    ``use_tactile``.
+    ``use_tactile``, with ``{upper,lower}_normal_force`` (1,) N (``{s}_tactile.normal_force``)
+    for the indentation correction: a tactile point lies on the undeformed pad surface, the
+    object's touching point ``sqrt(F h / (pi E R))`` deeper.
     ``normal_force`` (1,) N, optional: the grasp force (``lower_tactile.normal_force``); if
     unconnected, the normal component of the lower pad's contact force from the contact
     results (and, with tactile input only, the presence of both contacts).
@@ -141,19 +179,27 @@ class ShapeReconstructor(LeafSystem):
     ``coverage`` (1,): fraction of a Fibonacci set of directions (in ``E``, from its origin)
     within ``coverage_angle`` of some sample.  ``points_E`` (6,): the latest upper and lower
     contact points in ``E``, metres (NaN before the first sample).  ``angular_velocity_W``
-    (3,): the latest estimate of ``w``, rad/s.
+    (3,): the latest estimate of ``w``, rad/s.  ``coefficients`` ((degree + 1)^2,): the online
+    spherical-harmonic fit of the samples in ``E`` (:class:`OnlineSphericalHarmonicFit`,
+    solved with ``regularization`` when evaluated; NaN while it cannot be, e.g. too little
+    coverage: :meth:`get_fit` gives the accumulator itself, whose ``solve`` says why).
 
-    All of that lives in the Context (discrete state, changed by a periodic unrestricted update
-    at ``period``).  The sink is outside it: a Context copied and re-simulated hands its
-    samples to the sink again.
+    All of that lives in the Context (discrete and abstract state, changed by a periodic
+    unrestricted update at ``period``).  The optional sink is outside it (e.g. a recorder of
+    the raw samples): a Context copied and re-simulated hands its samples to the sink again.
 
     Parameters
     ----------
     plant : MultibodyPlant
         The station's plant (finalized): its pads' kinematics are evaluated in a scratch
         context of this system's own, set from ``state`` at each update.
-    sink : object with ``add(points_E)``
-        Receives each update's samples, a (2, 3) float array in ``E`` (metres).
+    sink : object with ``add(points_E)``, optional
+        Receives each update's samples, a (k, 3) float array in ``E`` (metres): the two contact
+        points first, then any near-deepest contact-surface vertices.
+    degree, smoothness_order : int
+        Of the online fit (``degree=None``: no fit, no ``coefficients`` port).
+    regularization : float or "gcv"
+        Of the ``coefficients`` output.
     period : float
         Update period, seconds (the station's plant step, 3 ms, by default).
     use_tactile : bool
@@ -162,18 +208,28 @@ class ShapeReconstructor(LeafSystem):
         Sample only while the grasp force is at least this, newtons.
     start_time : float
         No estimation or sampling before this time, seconds.
+    line_tolerance : float
+        With contact results, the contact surface's vertices within this depth (m) of its
+        deepest point are samples too (a line or flat contact: all on the object).
+    pad_modulus, pad_field_depth : float
+        The pads' hydroelastic modulus (Pa) and pressure-field depth (m: half the 6 mm cover,
+        ``models/README.md``), for the tactile points' indentation correction
+        (:meth:`indentation`); ``pad_modulus=0`` turns it off.
     coverage_directions : int
     coverage_angle : float
         Radians.
     """
 
-    def __init__(self, plant, sink, *, period: float = 3e-3, use_tactile: bool = False,
+    def __init__(self, plant, sink=None, *, period: float = 3e-3, use_tactile: bool = False,
+                 degree: int | None = 9, smoothness_order: int = 1, regularization="gcv",
                  min_normal_force: float = 1.0, start_time: float = 0.0,
+                 line_tolerance: float = 5e-5, pad_modulus: float = 1.0e6,
+                 pad_field_depth: float = 0.003,
                  coverage_directions: int = 2000, coverage_angle: float = np.radians(8.0)):
         super().__init__()
         if not period > 0:
             raise ExplorationError(f"period must be positive seconds, got {period}")
-        if not hasattr(sink, "add"):
+        if sink is not None and not hasattr(sink, "add"):
             raise ExplorationError(f"the sink needs an add(points) method; got a "
                                    f"{type(sink).__name__}")
         if coverage_directions < 1 or not 0 < coverage_angle < np.pi:
@@ -185,6 +241,8 @@ class ShapeReconstructor(LeafSystem):
         self._use_tactile = bool(use_tactile)
         self._min_force = float(min_normal_force)
         self._start_time = float(start_time)
+        self._line_tolerance = float(line_tolerance)
+        self._pad_modulus, self._pad_field_depth = float(pad_modulus), float(pad_field_depth)
         self._directions = fibonacci_directions(int(coverage_directions))
         self._cos_coverage = float(np.cos(coverage_angle))
         # Scratch: overwritten from the `state` input before every use, so it carries no state.
@@ -198,6 +256,8 @@ class ShapeReconstructor(LeafSystem):
         if self._use_tactile:
             self._centroid_ports = [self.DeclareVectorInputPort(f"{s}_centroid_S", 3)
                                     for s in SIDES]
+            self._side_force_ports = [self.DeclareVectorInputPort(f"{s}_normal_force", 1)
+                                      for s in SIDES]
             self._contact_port = None
         else:
             self._centroid_ports = None
@@ -212,6 +272,14 @@ class ShapeReconstructor(LeafSystem):
         x0[_PTS] = np.nan
         self._estimate = self.DeclareDiscreteState(x0)
         self._covered = self.DeclareDiscreteState(len(self._directions))
+        self._regularization = regularization
+        self._fit = None
+        if degree is not None:
+            fit = OnlineSphericalHarmonicFit(degree, smoothness_order)
+            self._fit = self.DeclareAbstractState(AbstractValue.Make(fit))
+            self.DeclareVectorOutputPort(
+                "coefficients", fit.n_coef, self._calc_coefficients,
+                prerequisites_of_calc={self.abstract_state_ticket(self._fit)})
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
 
         self.DeclareAbstractOutputPort(
@@ -243,6 +311,19 @@ class ShapeReconstructor(LeafSystem):
 
     def get_contact_results_input_port(self):
         return self._contact_port
+
+    def get_fit(self, context) -> OnlineSphericalHarmonicFit:
+        """The online fit's accumulator in ``context`` (this system's; read only)."""
+        if self._fit is None:
+            raise ExplorationError("this reconstructor keeps no fit (degree=None)")
+        return context.get_abstract_state(self._fit).get_value()
+
+    def _calc_coefficients(self, context, out):
+        try:
+            result = self.get_fit(context).solve(self._regularization)
+            out.SetFromVector(result.coefficients)
+        except ReconstructionError:
+            out.SetFromVector(np.full(out.size(), np.nan))
 
     def get_normal_force_input_port(self):
         return self._force_port
@@ -277,24 +358,42 @@ class ShapeReconstructor(LeafSystem):
         return RigidTransform(RotationMatrix(x[R].reshape(3, 3, order="F")), x[o])
 
     def _contacts(self, context):
-        """Contact points (2, 3) in W, or None per side; the lower pad's normal force (N)."""
+        """Contact points (2, 3) in W, or None per side; more surface samples per side (k, 3);
+        the lower pad's normal force (N, None with tactile input)."""
         points = [None, None]
         force = None
+        extra = [np.zeros((0, 3)), np.zeros((0, 3))]
         if self._use_tactile:
             for k, port in enumerate(self._centroid_ports):
                 c_S = port.Eval(context)
                 if np.all(np.isfinite(c_S)):
                     X_WS = self._plant.EvalBodyPoseInWorld(self._scratch, self._sensors[k])
                     points[k] = X_WS @ c_S
-            return points, force
+            if points[0] is not None and points[1] is not None and self._pad_modulus:
+                # The tactile point lies on the undeformed pad surface; the object's support
+                # point is the indentation deeper (hydroelastic paraboloid on a linear field:
+                # F = pi E R delta^2 / h, with R half the contacts' distance).
+                R_eff = 0.5 * float(np.linalg.norm(points[0] - points[1]))
+                for k in range(2):
+                    port = self._side_force_ports[k]
+                    F = float(port.Eval(context)[0]) if port.HasValue(context) else 0.0
+                    delta = self.indentation(max(F, 0.0), R_eff)
+                    n_W = self._plant.EvalBodyPoseInWorld(
+                        self._scratch, self._pads[k]).rotation().col(2)
+                    points[k] = points[k] - delta * n_W
+            return points, extra, force
         results = self._contact_port.Eval(context)
         forces = [np.zeros(3), np.zeros(3)]
+        extra = [np.zeros((0, 3)), np.zeros((0, 3))]
         for i in range(results.num_hydroelastic_contacts()):
             info = results.hydroelastic_contact_info(i)
             surface = info.contact_surface()
             for k, ids in enumerate(self._pad_geometries):
                 if surface.id_M() in ids or surface.id_N() in ids:
-                    points[k] = np.array(surface.centroid())
+                    n_W = self._plant.EvalBodyPoseInWorld(
+                        self._scratch, self._pads[k]).rotation().col(2)
+                    points[k], extra[k] = deepest_contact_point(surface, n_W,
+                                                                self._line_tolerance)
                     forces[k] = forces[k] + info.F_Ac_W().translational()
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
@@ -304,13 +403,23 @@ class ShapeReconstructor(LeafSystem):
                     forces[k] = forces[k] + info.contact_force()
         X_WPl = self._plant.EvalBodyPoseInWorld(self._scratch, self._pads[1])
         force = abs(float(forces[1] @ X_WPl.rotation().col(2)))
-        return points, force
+        return points, extra, force
+
+    def indentation(self, normal_force: float, radius: float) -> float:
+        """Depth (m) to which an object of local radius ``radius`` (m) sinks into a pad at
+        ``normal_force`` (N): ``sqrt(F h / (pi E R))`` for the pads' linear pressure field
+        (modulus ``E = pad_modulus``, field depth ``h = pad_field_depth``); 0 without a
+        modulus."""
+        if not self._pad_modulus or radius <= 0:
+            return 0.0
+        return math.sqrt(normal_force * self._pad_field_depth
+                         / (math.pi * self._pad_modulus * radius))
 
     def _update(self, context, state):
         if context.get_time() < self._start_time - 1e-12:
             return
         self._plant.SetPositionsAndVelocities(self._scratch, self._state_port.Eval(context))
-        points, force = self._contacts(context)
+        points, extra, force = self._contacts(context)
         if self._force_port.HasValue(context):
             force = float(self._force_port.Eval(context)[0])
         estimate = state.get_mutable_discrete_state(self._estimate)
@@ -354,9 +463,15 @@ class ShapeReconstructor(LeafSystem):
         # Sample at the estimate of this instant.
         if grasped:
             p_E = np.array([R.T @ (c - o) for c in points])
-            self._sink.add(p_E.copy())
-            x[_COUNT] += len(p_E)
             x[_PTS] = p_E.ravel()
+            more = np.concatenate(extra)
+            if len(more):
+                p_E = np.concatenate([p_E, (more - o) @ R])
+            if self._sink is not None:
+                self._sink.add(p_E.copy())
+            if self._fit is not None:
+                state.get_mutable_abstract_state(self._fit).get_mutable_value().add(p_E)
+            x[_COUNT] += len(p_E)
             covered = state.get_mutable_discrete_state(self._covered)
             grid = covered.get_value().copy()
             for p in p_E:
@@ -495,6 +610,8 @@ def MakeExplorationDiagram(scenario, sink, *, use_tactile: bool = False, meshcat
         for side in SIDES:
             builder.Connect(station.GetOutputPort(f"{side}_tactile.centroid_S"),
                             recon.get_centroid_input_port(side))
+            builder.Connect(station.GetOutputPort(f"{side}_tactile.normal_force"),
+                            recon.GetInputPort(f"{side}_normal_force"))
     else:
         builder.Connect(station.GetOutputPort("plant.contact_results"),
                         recon.get_contact_results_input_port())
@@ -503,9 +620,9 @@ def MakeExplorationDiagram(scenario, sink, *, use_tactile: bool = False, meshcat
     for i in range(station.num_output_ports()):
         port = station.get_output_port(i)
         builder.ExportOutput(port, port.get_name())
-    for name in ("estimated_pose", "initial_estimate", "sample_count", "coverage", "points_E",
-                 "angular_velocity_W"):
-        builder.ExportOutput(recon.GetOutputPort(name), f"reconstructor.{name}")
+    for i in range(recon.num_output_ports()):
+        port = recon.get_output_port(i)
+        builder.ExportOutput(port, f"reconstructor.{port.get_name()}")
     diagram = builder.Build()
     diagram.set_name("dxgrip_exploration")
     return diagram

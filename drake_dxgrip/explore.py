@@ -3,8 +3,9 @@
 :func:`run_exploration` simulates a :class:`~drake_dxgrip.station.StationScenario` whose
 ``exploration`` settings choose the contact source (exact contact results or tactile sensing),
 the figure-eight gait (:class:`~drake_dxgrip.explorer.ExplorationController`) and the fit; the
-:class:`~drake_dxgrip.exploration.ShapeReconstructor` hands its body-frame samples to a
-:class:`SampleRecorder`, which keeps them and accumulates the online fit.  A lost grasp stops
+:class:`~drake_dxgrip.exploration.ShapeReconstructor` accumulates the online fit of its
+body-frame samples in its Context and hands them to a :class:`SampleRecorder`, which keeps
+them for evaluation.  A lost grasp stops
 the simulation; the samples taken until then are kept and fitted.
 
 :func:`evaluate_reconstruction` compares a fit with the true object.  The fit lives in the
@@ -30,21 +31,19 @@ from pydrake.systems.framework import EventStatus
 
 from drake_dxgrip.errors import ExplorationError
 from drake_dxgrip.objects import cone_sphere_radius, object_surface, parse_object_spec
-from drake_dxgrip.reconstruction import FitResult, OnlineSphericalHarmonicFit, fibonacci_directions
+from drake_dxgrip.reconstruction import FitResult, fibonacci_directions
 
 
 class SampleRecorder:
-    """A :class:`~drake_dxgrip.exploration.ShapeReconstructor` sink: keeps every sample (in
-    the estimate's frame E, metres) and feeds an :class:`OnlineSphericalHarmonicFit`."""
+    """A :class:`~drake_dxgrip.exploration.ShapeReconstructor` sink that keeps every sample
+    (in the estimate's frame E, metres), for evaluation and re-fitting; the reconstructor's
+    own online fit lives in its Context."""
 
-    def __init__(self, degree: int = 9, smoothness_order: int = 1):
-        self.fit = OnlineSphericalHarmonicFit(degree, smoothness_order)
+    def __init__(self):
         self._chunks = []
 
     def add(self, points_E) -> None:
-        p = np.array(points_E, dtype=float).reshape(-1, 3)
-        self.fit.add(p)
-        self._chunks.append(p)
+        self._chunks.append(np.array(points_E, dtype=float).reshape(-1, 3))
 
     @property
     def points_E(self) -> np.ndarray:
@@ -217,10 +216,11 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
         raise ExplorationError(f"duration {total} s must exceed the exploration's start "
                                f"{e.start_time} s")
     regularization = parse_regularization(e.regularization)
-    recorder = SampleRecorder(e.degree, e.smoothness_order)
+    recorder = SampleRecorder()
     diagram = MakeExplorationDiagram(
         scenario, recorder, use_tactile=e.contacts == "tactile", meshcat=meshcat,
-        closed_loop=True, seed=e.seed, start_time=e.start_time,
+        closed_loop=True, seed=e.seed, start_time=e.start_time, degree=e.degree,
+        smoothness_order=e.smoothness_order, regularization=regularization,
         controller_options={"speed": e.speed, "sweep_radius": e.sweep_radius,
                             "loops_per_sweep": e.loops_per_sweep,
                             "start_time": e.start_time})
@@ -272,8 +272,9 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
                  float((X_WE_true.rotation().inverse() @ X_WE.rotation()).ToAngleAxis()
                        .angle()))
     fit, fit_error, accuracy = None, "", {}
+    online = recon.get_fit(recon_context)
     try:
-        fit = recorder.fit.solve(regularization)
+        fit = online.solve(regularization)
     except Exception as exc:  # ReconstructionError: too few samples or too little coverage
         fit_error = str(exc)
     if fit is not None and X_OE is not None:
@@ -284,7 +285,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     return ExplorationResult(fit=fit, fit_error=fit_error, points_E=recorder.points_E,
                              X_OE=X_OE, duration=context.get_time(),
                              grasp_lost_at=lost[0] if lost else None,
-                             coverage=recorder.fit.coverage(), drift_position=drift[0],
+                             coverage=online.coverage(), drift_position=drift[0],
                              drift_angle=drift[1], accuracy=accuracy, wall_time=wall)
 
 

@@ -231,7 +231,11 @@ def test_rolling_a_sphere_samples_its_radius_and_tracks_its_rotation():
     p_E = run.sink.points
     assert len(p_E) == run.port("reconstructor.sample_count")[0] > 500
     radius = np.linalg.norm(p_E, axis=1)
-    assert np.all(np.abs(radius - r) < 0.5e-3), (radius.min(), radius.max())
+    # Samples at the contact surfaces' deepest points (and the near-deepest vertices): on the
+    # object's 6 mm surface mesh, whose faces lie up to about 0.2 mm inside the sphere.  (The
+    # surfaces' centroids sat 0.3-0.5 mm inside.)
+    assert -0.15e-3 < np.mean(radius - r) < 0.0, np.mean(radius - r)
+    assert np.all(np.abs(radius - r) < 0.35e-3), (radius.min(), radius.max())
     # The sphere turned by about d / (2 r) = 0.4 rad; the estimate's rotation since the start
     # is the true one's.
     R_true = run.true_pose().rotation() @ run.X_WO0.rotation().inverse()
@@ -242,7 +246,7 @@ def test_rolling_a_sphere_samples_its_radius_and_tracks_its_rotation():
     assert position < 0.5e-3 and angle < np.radians(2.0)
     assert 0 < run.port("reconstructor.coverage")[0] < 1
     latest = run.port("reconstructor.points_E")
-    np.testing.assert_array_equal(latest, run.sink.batches[-1].ravel())
+    np.testing.assert_array_equal(latest, run.sink.batches[-1][:2].ravel())
 
 
 def test_random_exploration_of_an_ellipsoid_samples_its_surface():
@@ -250,7 +254,8 @@ def test_random_exploration_of_an_ellipsoid_samples_its_surface():
     run.advance(3.0)
     error = ellipsoid_error(run.points_O())
     assert len(error) > 1000
-    assert np.max(np.abs(error)) < 1e-3, np.abs(error).max()
+    assert abs(np.mean(error)) < 0.1e-3, np.mean(error)
+    assert np.max(np.abs(error)) < 0.6e-3, np.abs(error).max()
     position, angle = run.drift()
     assert position < 0.5e-3 and angle < np.radians(4.0), (position, np.degrees(angle))
 
@@ -260,7 +265,10 @@ def test_tactile_centroids_give_the_surface_within_a_looser_bound():
     run.advance(3.0)
     error = ellipsoid_error(run.points_O())
     assert len(error) > 1000
-    assert np.max(np.abs(error)) < 1.5e-3, np.abs(error).max()
+    # The tactile point lies on the undeformed pad; corrected by the pads' indentation model
+    # (0.45 mm at 5 N on this object), the samples' mean error is a few hundredths of that.
+    assert abs(np.mean(error)) < 0.1e-3, np.mean(error)
+    assert np.max(np.abs(error)) < 1.2e-3, np.abs(error).max()
     position, angle = run.drift()
     assert position < 1e-3 and angle < np.radians(6.0), (position, np.degrees(angle))
 
@@ -329,7 +337,8 @@ def test_dxgrip_explore_reports_too_little_coverage_and_keeps_the_samples(tmp_pa
     from drake_dxgrip.cli import main
 
     rc = main(["explore", "--object", "sphere:0.025", "--duration", "1.5", "--json", "--quiet",
-               "--scenario-text", "{grasp: {initial_separation: 0.0505}}",
+               "--scenario-text",
+               "{grasp: {initial_separation: 0.0505}, exploration: {degree: 12}}",
                "--out", str(tmp_path / "r.npz")])
     captured = capsys.readouterr()
     summary = json.loads(captured.out)
@@ -347,3 +356,22 @@ def test_dxgrip_explore_rejects_bad_exploration_settings(capsys):
                "--duration", "1.0", "--quiet"])
     assert rc == 2
     assert "exploration.regularization" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, target", [("explore", 0.01), ("explore_tactile", 0.02)])
+def test_twenty_seconds_of_exploration_reconstruct_the_ellipsoid(name, target):
+    """Issue 5's targets: the ellipsoid reconstructed to 1 % rms radial error (relative to its
+    mean radius) from exact contact results after 20 s of exploration, to 2 % from tactile
+    sensing with 1 % of full-scale noise; checked against the closed-form ellipsoid along
+    2000 rays, with the frames aligned through the true initial pose only."""
+    from drake_dxgrip.explore import run_exploration
+
+    scenario = load_named_station_scenario(name)
+    assert scenario.duration_s == 20.0 and scenario.object.startswith("ellipsoid")
+    result = run_exploration(scenario)
+    assert result.grasp_lost_at is None
+    assert result.fit is not None, result.fit_error
+    assert result.accuracy["rms_radial_error_rel"] < target, result.summary()
+    assert result.accuracy["hausdorff"] < 1.5e-3
+    assert result.drift_position < 1e-3 and result.drift_angle < np.radians(6.0)

@@ -90,16 +90,24 @@ task_knots:
 # vertical (the object rests on the lower pad while the jaws close: closing on a free object
 # with horizontal normals lets it fall some 7 mm first), guarded closing, then the
 # figure-eight gait of drake_dxgrip.explorer for 20 s.  Contacts from the exact contact
-# results (the centroids of the hydroelastic contact surfaces).  The grasp's admittance is
-# 2.5x the default so that the jaws follow the ellipsoid's changing width (up to about
-# 2 cm/s while rolling).
+# results (the hydroelastic contact surfaces).  The grasp's admittance is 10x the default so
+# that the jaws follow the ellipsoid's changing width (about 3 cm/s while rolling; at 2.5x the
+# squeeze fell to zero and the grasp was lost after 11 s).
 explore:
   object: ellipsoid:0.03,0.025,0.022
   object_rpy_deg: [0, 0, 0]
   flange_rpy_deg: [0, 0, 0]
-  grasp: {initial_separation: 0.0445, grasp_force: 5.0, admittance: 0.005}
+  grasp: {initial_separation: 0.0445, grasp_force: 5.0, admittance: 0.02}
   duration_s: 20.0
-  exploration: {contacts: contact_results, degree: 9, regularization: gcv}
+  exploration:
+    contacts: contact_results
+    # Degree 4 and a fixed lambda: on these dense, strongly correlated samples GCV picks lambda
+    # at its lower bound, and the fit, exact where the samples are, runs wild where they are
+    # not (bench_exploration.py, and the sweep in the issue's notes).
+    degree: 4
+    regularization: "1e-6"
+    speed: 0.04
+    sweep_radius: 0.017
 
 # The same with intrinsic tactile sensing: the contacts from the force/torque sensors'
 # wrenches, the sensors with noise of 1 % of full scale (full scale taken as 20 N and
@@ -108,7 +116,8 @@ explore_tactile:
   object: ellipsoid:0.03,0.025,0.022
   object_rpy_deg: [0, 0, 0]
   flange_rpy_deg: [0, 0, 0]
-  grasp: {initial_separation: 0.0445, grasp_force: 5.0, admittance: 0.005}
+  grasp: {initial_separation: 0.0445, grasp_force: 5.0, admittance: 0.02}
   ft_sensor: {noise_std_force: 0.2, noise_std_torque: 0.002, seed: 0}
   duration_s: 20.0
-  exploration: {contacts: tactile, degree: 9, regularization: gcv}
+  exploration: {contacts: tactile, degree: 4, regularization: "1e-6", speed: 0.04,
+                sweep_radius: 0.017}

@@ -1,0 +1,128 @@
+"""Exploration by rolling in the simulated DxGrip-II and shape reconstruction (issue 5 targets).
+
+Runs ``dxgrip explore``'s :func:`~drake_dxgrip.explore.run_exploration` for the named scenarios
+``explore`` (exact contact results) and ``explore_tactile`` (intrinsic tactile sensing, 1 % of
+full scale noise) on the ellipsoid (0.03, 0.025, 0.022) and on the paper's Fig. 16 cone with
+sphere, 20 s of simulated exploration each (one process per run, side by side), and prints a
+table: samples, coverage, pose-estimate drift, real-time rate, and the rms radial error
+(relative to the mean radius) and Hausdorff distance of the fit at the scenario's degree,
+with the best degree of a small sweep on the same samples.  ``--plot`` writes the error of
+fits of growing prefixes of the samples against exploration time.
+
+    python benchmarks/bench_exploration.py [--duration 20] [--plot bench_exploration.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+RUNS = [
+    ("ellipsoid", "explore", None, 0.01),
+    ("ellipsoid", "explore_tactile", None, 0.02),
+    ("cone_sphere", "explore", "{object: cone_sphere, object_rpy_deg: [90, 0, 0], "
+                               "grasp: {initial_separation: 0.0505}}", 0.03),
+    ("cone_sphere", "explore_tactile", "{object: cone_sphere, object_rpy_deg: [90, 0, 0], "
+                                       "grasp: {initial_separation: 0.0505}}", 0.05),
+]
+DEGREES = (2, 4, 6, 8)
+
+
+def _run(job):
+    label, name, text, duration = job
+    from drake_dxgrip.explore import (
+        evaluate_reconstruction,
+        parse_regularization,
+        run_exploration,
+    )
+    from drake_dxgrip.reconstruction import fit_spherical_harmonics
+    from drake_dxgrip.station import load_named_station_scenario
+
+    scenario = load_named_station_scenario(name, text=text)
+    result = run_exploration(scenario, duration=duration)
+    e = scenario.exploration
+    regularization = parse_regularization(e.regularization)
+    sweep = {}
+    for degree in DEGREES:
+        try:
+            fit = fit_spherical_harmonics(result.points_E, degree, regularization,
+                                          e.smoothness_order, min_coverage=0.3)
+            sweep[degree] = evaluate_reconstruction(fit, result.X_OE, scenario.object)
+        except Exception as exc:  # noqa: BLE001 - reported in the table
+            sweep[degree] = {"error": str(exc)}
+    history = []
+    n = len(result.points_E)
+    for fraction in (0.25, 0.5, 0.75, 1.0):
+        k = int(n * fraction)
+        try:
+            fit = fit_spherical_harmonics(result.points_E[:k], e.degree, regularization,
+                                          e.smoothness_order, min_coverage=0.3)
+            rel = evaluate_reconstruction(fit, result.X_OE, scenario.object)[
+                "rms_radial_error_rel"]
+        except Exception:  # noqa: BLE001
+            rel = float("nan")
+        history.append((e.start_time + fraction * (result.duration - e.start_time), rel))
+    return {"label": label, "scenario": name, "summary": result.summary(), "sweep": sweep,
+            "degree": e.degree, "history": history}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=20.0)
+    parser.add_argument("--plot", help="PNG of the error against exploration time")
+    args = parser.parse_args(argv)
+    jobs = [(label, name, text, args.duration) for label, name, text, _ in RUNS]
+    start = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=len(jobs)) as pool:
+        rows = list(pool.map(_run, jobs))
+    wall = time.perf_counter() - start
+    print(f"Exploration by rolling, {args.duration:g} s simulated per run, "
+          f"{len(jobs)} runs side by side ({wall:.0f} s wall)\n")
+    head = (f"{'object':12s} {'scenario':16s} {'samples':>7s} {'cover':>5s} {'drift':>13s} "
+            f"{'RT':>5s} {'L':>2s} {'rms err':>8s} {'target':>6s} {'Hausd.':>7s}  "
+            + "  ".join(f"L={d}" for d in DEGREES))
+    print(head)
+    print("-" * len(head))
+    for row, (_, _, _, target) in zip(rows, RUNS):
+        s = row["summary"]
+        err = s.get("rms_radial_error_rel", float("nan"))
+        sweep = "  ".join(
+            f"{100 * row['sweep'][d]['rms_radial_error_rel']:4.1f}%"
+            if "rms_radial_error_rel" in row["sweep"][d] else " -- " for d in DEGREES)
+        drift = (f"{1e3 * s['pose_drift_position_m']:.2f}mm "
+                 f"{np.degrees(s['pose_drift_angle_rad']):.1f}d")
+        rt = s["realtime_rate"] or float("nan")
+        lost = ("" if s["grasp_lost_at_s"] is None
+                else f"  (grasp lost at {s['grasp_lost_at_s']:.2f} s)")
+        print(f"{row['label']:12s} {row['scenario']:16s} {s['samples']:7d} {s['coverage']:5.2f} "
+              f"{drift:>13s} {rt:5.2f} {row['degree']:2d} {100 * err:7.2f}% {100 * target:5.0f}% "
+              f"{1e3 * s.get('hausdorff', float('nan')):5.2f}mm  {sweep}{lost}")
+    print("\nrms err: rms over 2000 rays of the fit's radius minus the true one, relative to the "
+          "mean radius, at the scenario's degree and lambda; L=d: the same samples fitted at "
+          "degree d. drift: the pose estimate's error at the end (frames aligned at the start). "
+          "RT: real-time rate of each run while all ran at once.")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for row in rows:
+            t, e = np.array(row["history"]).T
+            ax.plot(t, 100 * e, "o-", label=f"{row['label']} {row['scenario']}")
+        ax.set_xlabel("exploration time (s)")
+        ax.set_ylabel("rms radial error (% of mean radius)")
+        ax.set_yscale("log")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=110)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
