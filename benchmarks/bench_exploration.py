@@ -54,9 +54,10 @@ def _run(job):
         except Exception as exc:  # noqa: BLE001 - reported in the table
             sweep[degree] = {"error": str(exc)}
     history = []
-    n = len(result.points_E)
+    times, counts = np.array(result.sample_history).T
     for fraction in (0.25, 0.5, 0.75, 1.0):
-        k = int(n * fraction)
+        t_k = e.start_time + fraction * (result.duration - e.start_time)
+        k = int(np.interp(t_k, times, counts))
         try:
             fit = fit_spherical_harmonics(result.points_E[:k], e.degree, regularization,
                                           e.smoothness_order, min_coverage=0.3)
@@ -64,7 +65,7 @@ def _run(job):
                 "rms_radial_error_rel"]
         except Exception:  # noqa: BLE001
             rel = float("nan")
-        history.append((e.start_time + fraction * (result.duration - e.start_time), rel))
+        history.append((t_k, rel))
     return {"label": label, "scenario": name, "summary": result.summary(), "sweep": sweep,
             "degree": e.degree, "history": history}
 

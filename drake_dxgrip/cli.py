@@ -177,6 +177,8 @@ def _explore(args) -> int:
     if result.fit is None:
         print(f"dxgrip explore: no reconstruction: {result.fit_error}", file=sys.stderr)
         return 1
+    for warning in result.fit.warnings:
+        print(f"dxgrip explore: warning: {warning}", file=sys.stderr)
     return 0
 
 

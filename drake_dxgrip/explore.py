@@ -170,6 +170,9 @@ class ExplorationResult:
     accuracy: dict = field(default_factory=dict)
     # Wall-clock seconds and the real-time rate.
     wall_time: float = 0.0
+    # (simulated time s, samples so far) every half second: samples per update vary (the
+    # near-deepest contact-surface vertices), so a sample's index is not proportional to time.
+    sample_history: list = field(default_factory=list)
 
     @property
     def samples(self) -> int:
@@ -186,7 +189,8 @@ class ExplorationResult:
                "fit_error": self.fit_error or None}
         if self.fit is not None:
             out.update({"degree": self.fit.degree, "regularization": self.fit.regularization,
-                        "residual_rms_m": self.fit.residual_rms})
+                        "residual_rms_m": self.fit.residual_rms,
+                        "fit_warnings": list(self.fit.warnings) or None})
         out.update(self.accuracy)
         return out
 
@@ -235,6 +239,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     lost_port = diagram.GetOutputPort("grasp.grasp_lost")
     poses = {}
     lost = []
+    history = []
 
     def monitor(root):
         if math.isnan(recon.initial_time(recon_context)):
@@ -253,6 +258,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
         t = min(total, t + 0.5)
         simulator.AdvanceTo(t)
         t = context.get_time()
+        history.append((t, int(recon.GetOutputPort("sample_count").Eval(recon_context)[0])))
         if progress is not None:
             progress(t, total)
     wall = time.perf_counter() - start
@@ -286,7 +292,8 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
                              X_OE=X_OE, duration=context.get_time(),
                              grasp_lost_at=lost[0] if lost else None,
                              coverage=online.coverage(), drift_position=drift[0],
-                             drift_angle=drift[1], accuracy=accuracy, wall_time=wall)
+                             drift_angle=drift[1], accuracy=accuracy, wall_time=wall,
+                             sample_history=history)
 
 
 def reconstruction_mesh(fit: FitResult, X_OE: RigidTransform, subdivisions: int = 5):

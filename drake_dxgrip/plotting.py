@@ -1,5 +1,6 @@
 """Plots of rolling motions: contact paths on the object (3-D, frame O) and on the plane (2-D,
-frame P), optionally with the planning obstacles drawn on the plane (matplotlib, Agg)."""
+frame P), optionally with the planning obstacles drawn on the plane (matplotlib figures drawn
+without pyplot, so a notebook's backend is left as it is)."""
 
 from __future__ import annotations
 
@@ -22,12 +23,9 @@ def plot_contact_paths(surface, results, labels, path_png, *, obstacles=None, ma
     markers : dict of str to (2,) float, optional
         Named points drawn on the plane (e.g. start and goal contacts).
     """
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(13, 5.5))
+    fig = Figure(figsize=(13, 5.5))  # no pyplot: the caller's backend is left alone
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     mesh = surface.to_trimesh(subdivisions=3)
     v = mesh.vertices
@@ -53,7 +51,6 @@ def plot_contact_paths(surface, results, labels, path_png, *, obstacles=None, ma
         fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path_png, dpi=110)
-    plt.close(fig)
 
 
 def _draw_obstacles(ax, obstacles, xy):
@@ -88,10 +85,7 @@ def plot_reconstruction(result, object_spec, path_png):
         The true object (for the error map).
     path_png : str or Path
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     from drake_dxgrip.explore import ray_exit, true_radius
 
@@ -103,7 +97,7 @@ def plot_reconstruction(result, object_spec, path_png):
     d_E = d_O @ X_OE.rotation().matrix()
     std = result.fit.radius_std(np.arctan2(d_E[:, 1], d_E[:, 0]),
                                 np.arcsin(np.clip(d_E[:, 2], -1, 1))).reshape(u.shape)
-    fig = plt.figure(figsize=(15, 4.5))
+    fig = Figure(figsize=(15, 4.5))
     ax = fig.add_subplot(1, 3, 1, projection="3d")
     step = max(1, len(p_O) // 3000)
     ax.scatter(*(1e3 * p_O[::step]).T, s=1, c=np.arange(len(p_O))[::step], cmap="viridis")
@@ -120,4 +114,3 @@ def plot_reconstruction(result, object_spec, path_png):
         ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path_png, dpi=110)
-    plt.close(fig)

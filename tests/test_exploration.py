@@ -375,3 +375,23 @@ def test_twenty_seconds_of_exploration_reconstruct_the_ellipsoid(name, target):
     assert result.accuracy["rms_radial_error_rel"] < target, result.summary()
     assert result.accuracy["hausdorff"] < 1.5e-3
     assert result.drift_position < 1e-3 and result.drift_angle < np.radians(6.0)
+
+
+def test_dxgrip_explore_reports_a_lost_grasp_and_fits_the_samples_taken(tmp_path, capsys):
+    """The jaws may not close below 47 mm: once the ellipsoid rolls to show its 44 mm width the
+    squeeze vanishes, the grasp is lost, the run stops and what was sampled is still fitted."""
+    from drake_dxgrip.cli import main
+
+    out = tmp_path / "recon.npz"
+    rc = main(["explore", "--duration", "8", "--json", "--quiet", "--out", str(out),
+               "--scenario-text", "{object_rpy_deg: [90, 0, 0], grasp: "
+               "{initial_separation: 0.0505, min_separation: 0.047}}"])
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    assert rc == 0
+    assert 1.0 < summary["grasp_lost_at_s"] < 8.0
+    assert summary["duration_s"] == pytest.approx(summary["grasp_lost_at_s"])
+    assert "grasp was lost" in captured.err and str(summary["samples"]) in captured.err
+    saved = np.load(out)
+    assert len(saved["points_E"]) == summary["samples"] > 1000
+    assert summary["rms_radial_error_rel"] < 0.05  # a partial exploration, still the ellipsoid
