@@ -106,7 +106,8 @@ def solve_angular_velocity(p_WC1, p_WC2, v_WC1, v_WC2, n_W, w_spin) -> np.ndarra
     return w
 
 
-def deepest_contact_point(surface, n_W, line_tolerance: float | None = None):
+def deepest_contact_point(surface, n_W, line_tolerance: float | None = None,
+                          spacing: float = 0.0):
     """The contact point of a pad--object hydroelastic contact surface, metres in W.
 
     The surface's centroid lies inside a convex object by about half the patch's depth (the
@@ -120,7 +121,9 @@ def deepest_contact_point(surface, n_W, line_tolerance: float | None = None):
 
     With ``line_tolerance`` (metres) it also returns the patch's vertices within that depth of
     the deepest, (k, 3): where the object touches along a line or a flat (a cone's generator)
-    they all lie on its surface, and are more samples of it.
+    they all lie on its surface, and are more samples of it.  They are thinned to be at least
+    ``spacing`` (m) from each other and from the contact point, so that a flat patch's many
+    vertices do not outweigh the rest of the object in the least-squares fit.
     """
     mesh = surface.tri_mesh_W() if surface.is_triangle() else surface.poly_mesh_W()
     n = np.asarray(n_W, float)
@@ -132,7 +135,11 @@ def deepest_contact_point(surface, n_W, line_tolerance: float | None = None):
     point = c + n * (depth - c @ n)
     if line_tolerance is None:
         return point
-    return point, vertices[heights <= depth + line_tolerance]
+    kept = [point]
+    for v in vertices[heights <= depth + line_tolerance]:
+        if min(float(np.linalg.norm(v - k)) for k in kept) >= spacing:
+            kept.append(v)
+    return point, np.array(kept[1:]).reshape(-1, 3)
 
 
 class ShapeReconstructor(LeafSystem):
@@ -210,7 +217,8 @@ class ShapeReconstructor(LeafSystem):
         No estimation or sampling before this time, seconds.
     line_tolerance : float
         With contact results, the contact surface's vertices within this depth (m) of its
-        deepest point are samples too (a line or flat contact: all on the object).
+        deepest point are samples too (a line or flat contact: all on the object), thinned to
+        ``sample_spacing`` (m) apart.
     pad_modulus, pad_field_depth : float
         The pads' hydroelastic modulus (Pa) and pressure-field depth (m: half the 6 mm cover,
         ``models/README.md``), for the tactile points' indentation correction
@@ -223,7 +231,8 @@ class ShapeReconstructor(LeafSystem):
     def __init__(self, plant, sink=None, *, period: float = 3e-3, use_tactile: bool = False,
                  degree: int | None = 9, smoothness_order: int = 1, regularization="gcv",
                  min_normal_force: float = 1.0, start_time: float = 0.0,
-                 line_tolerance: float = 5e-5, pad_modulus: float = 1.0e6,
+                 line_tolerance: float = 5e-5, sample_spacing: float = 0.002,
+                 pad_modulus: float = 1.0e6,
                  pad_field_depth: float = 0.003,
                  coverage_directions: int = 2000, coverage_angle: float = np.radians(8.0)):
         super().__init__()
@@ -242,6 +251,7 @@ class ShapeReconstructor(LeafSystem):
         self._min_force = float(min_normal_force)
         self._start_time = float(start_time)
         self._line_tolerance = float(line_tolerance)
+        self._sample_spacing = float(sample_spacing)
         self._pad_modulus, self._pad_field_depth = float(pad_modulus), float(pad_field_depth)
         self._directions = fibonacci_directions(int(coverage_directions))
         self._cos_coverage = float(np.cos(coverage_angle))
@@ -392,8 +402,8 @@ class ShapeReconstructor(LeafSystem):
                 if surface.id_M() in ids or surface.id_N() in ids:
                     n_W = self._plant.EvalBodyPoseInWorld(
                         self._scratch, self._pads[k]).rotation().col(2)
-                    points[k], extra[k] = deepest_contact_point(surface, n_W,
-                                                                self._line_tolerance)
+                    points[k], extra[k] = deepest_contact_point(
+                        surface, n_W, self._line_tolerance, self._sample_spacing)
                     forces[k] = forces[k] + info.F_Ac_W().translational()
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)

@@ -227,6 +227,8 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
         smoothness_order=e.smoothness_order, regularization=regularization,
         controller_options={"speed": e.speed, "sweep_radius": e.sweep_radius,
                             "loops_per_sweep": e.loops_per_sweep,
+                            "turn_rate": e.turn_rate,
+                            "turn_acceleration": e.turn_acceleration,
                             "start_time": e.start_time})
     context = diagram.CreateDefaultContext()
     simulator = Simulator(diagram, context)

@@ -44,7 +44,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from drake_dxgrip.errors import ExplorationError
@@ -126,8 +125,8 @@ class ExplorationController(LeafSystem):
     Then, for each figure-eight ``k``: the pads turn (with ``Delta = 0``) to the orientation
     ``theta_k``, and the figure-eight is traversed at ``speed`` (the contact's speed on the
     lower pad; the first second ramps up).  ``theta_k = theta_0 + (k // loops_per_sweep) pi/2 +
-    jitter``, with ``theta_0`` and the jitter (standard deviation ``jitter``) drawn from the
-    seeded generator held in the Context.
+    jitter``, with ``theta_0`` and the jitter (standard deviation ``jitter``) drawn from
+    generators keyed by ``(seed, k)`` (nothing random is kept in the Context).
 
     Each period the contacts measured in the lower pad's frame give ``q = (c_lower - c_upper) /
     2`` (each relative to its own pad axis; ``q = Delta / 2`` for a sphere) and the object's
@@ -202,7 +201,6 @@ class ExplorationController(LeafSystem):
         x0[_T0] = np.nan
         self._x = self.DeclareDiscreteState(x0)
         self._rate = self.DeclareDiscreteState(1)
-        self._rng = self.DeclareAbstractState(AbstractValue.Make(np.random.default_rng(seed)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
         ticket = {self.xd_ticket()}
         self.DeclareVectorOutputPort(
@@ -227,9 +225,14 @@ class ExplorationController(LeafSystem):
         """Path length of one figure-eight, metres."""
         return 4.0 * math.pi * self._a
 
-    def _next_theta(self, rng, k: int, theta0: float) -> float:
+    def _random(self, k: int) -> np.random.Generator:
+        # Figure-eight k's draws: keyed by (seed, k), so nothing random lives in the Context
+        # (a generator there would be deep-copied at every update).
+        return np.random.default_rng([self._seed, k])
+
+    def _next_theta(self, k: int, theta0: float) -> float:
         return (theta0 + (k // self._loops_per_sweep) * 0.5 * math.pi
-                + self._jitter * float(rng.normal()))
+                + self._jitter * float(self._random(k).normal()))
 
     @staticmethod
     def _phi_for(theta: float, phi_previous: float) -> float:
@@ -243,12 +246,11 @@ class ExplorationController(LeafSystem):
         if t < self._start - 1e-12:
             return
         x = self._xv(context).copy()
-        rng = state.get_mutable_abstract_state(self._rng).get_mutable_value()
         dt = self._period
         phi_old = x[_PHI]
         if x[_PHASE] == _WAIT:
             x[_T0] = t
-            x[_THETA0] = x[_THETA] = float(rng.uniform(0.0, 2.0 * math.pi))
+            x[_THETA0] = x[_THETA] = float(self._random(0).uniform(0.0, 2.0 * math.pi))
             x[_TARGET] = self._phi_for(x[_THETA], phi_old)
             x[_PHASE], x[_K] = _TURN, 0.0
         # The object's asymmetry h (both contacts seen), in the lower pad's frame.
@@ -262,7 +264,7 @@ class ExplorationController(LeafSystem):
             x[_S] += self._speed * min(1.0, (t - x[_T0]) / 1.0) * dt
             if x[_S] >= self.loop_length:
                 x[_K] += 1.0
-                x[_THETA] = self._next_theta(rng, int(x[_K]), x[_THETA0])
+                x[_THETA] = self._next_theta(int(x[_K]), x[_THETA0])
                 x[_TARGET] = self._phi_for(x[_THETA], phi_old)
                 x[_PHASE], x[_S] = _TURN, 0.0
         if x[_PHASE] == _LOOP:

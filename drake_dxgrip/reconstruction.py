@@ -530,6 +530,16 @@ class OnlineSphericalHarmonicFit:
         return sum(a.nbytes for a in (self._G, self._b, self._buffer, self._occupied,
                                       self._penalty))
 
+    def __deepcopy__(self, memo):
+        """A copy that shares nothing mutable (Drake clones a system's abstract state this way
+        at every unrestricted update: only the accumulators are copied, the fixed penalty
+        is shared)."""
+        other = object.__new__(type(self))
+        other.__dict__.update(self.__dict__)
+        for name in ("_G", "_b", "_buffer", "_occupied"):
+            setattr(other, name, getattr(self, name).copy())
+        return other
+
     def reset(self) -> None:
         """Forget every sample."""
         self._G[:] = 0.0

@@ -82,11 +82,11 @@ class ForceTorqueSensor(LeafSystem):
         )
         self._noisy = bool(np.any(self._noise_std > 0))
         if self._noisy:
-            self._rng_index = self.DeclareAbstractState(
-                AbstractValue.Make(np.random.default_rng(seed))
-            )
-            self._noise_index = self.DeclareDiscreteState(6)
-            self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._draw_noise)
+            # Counter-based noise (Philox keyed by the seed, counted by the draw): deterministic,
+            # and no generator in the Context for Drake to deep-copy at every update.
+            self._seed = int(seed)
+            self._noise_index = self.DeclareDiscreteState(7)  # noise (6,), draws so far
+            self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._draw_noise)
         self._wrench_port = self.DeclareVectorOutputPort("wrench_S", 6, self._calc_wrench)
 
     def get_reaction_forces_input_port(self):
@@ -95,10 +95,12 @@ class ForceTorqueSensor(LeafSystem):
     def get_wrench_output_port(self):
         return self._wrench_port
 
-    def _draw_noise(self, context, state):
-        rng = state.get_mutable_abstract_state(self._rng_index).get_mutable_value()
+    def _draw_noise(self, context, discrete_state):
+        count = int(context.get_discrete_state(self._noise_index).get_value()[6])
+        rng = np.random.Generator(np.random.Philox(key=self._seed, counter=count))
         noise = rng.standard_normal(6) * self._noise_std
-        state.get_mutable_discrete_state(self._noise_index).SetFromVector(noise)
+        discrete_state.get_mutable_vector(self._noise_index).SetFromVector(
+            np.append(noise, count + 1))
 
     def _calc_wrench(self, context, output: BasicVector):
         F_Jc_Jc = self._reaction_port.Eval(context)[self._joint_index]
@@ -109,7 +111,7 @@ class ForceTorqueSensor(LeafSystem):
         F_S_S = F_Jc_S.Shift(-self._p_SJc_S)
         wrench = -F_S_S.get_coeffs() + self._bias
         if self._noisy:
-            wrench = wrench + context.get_discrete_state(self._noise_index).get_value()
+            wrench = wrench + context.get_discrete_state(self._noise_index).get_value()[:6]
         output.SetFromVector(wrench)
 
 

@@ -116,6 +116,9 @@ class ExplorationSpec:
     speed: float = 0.05
     sweep_radius: float = 0.015
     loops_per_sweep: int = 12
+    # The pads' largest rate (rad/s) and change of rate (rad/s^2).
+    turn_rate: float = 8.0
+    turn_acceleration: float = 200.0
     # Seed of the gait's random orientations.
     seed: int = 0
     # When the gait starts and the pose estimate and sampling begin (the grasp has settled), s.
@@ -240,9 +243,11 @@ def _validate(s: StationScenario):
             raise ScenarioError(f"scenario field 'exploration.regularization' must be 'gcv' or "
                                 f"a number >= 0, got {e.regularization!r}")
     if not (e.speed > 0 and e.sweep_radius > 0 and e.loops_per_sweep >= 1
-            and e.start_time >= 0 and e.degree >= 0):
-        raise ScenarioError(f"scenario field 'exploration' needs speed, sweep_radius > 0, "
-                            f"loops_per_sweep >= 1, start_time >= 0, degree >= 0; got {e}")
+            and e.start_time >= 0 and e.degree >= 0 and e.turn_rate > 0
+            and e.turn_acceleration > 0):
+        raise ScenarioError(f"scenario field 'exploration' needs speed, sweep_radius, "
+                            f"turn_rate, turn_acceleration > 0, loops_per_sweep >= 1, "
+                            f"start_time >= 0, degree >= 0; got {e}")
     try:
         s.grasp.validate()
     except DxGripError as exc:

@@ -374,7 +374,10 @@ def test_twenty_seconds_of_exploration_reconstruct_the_ellipsoid(name, target):
     assert result.fit is not None, result.fit_error
     assert result.accuracy["rms_radial_error_rel"] < target, result.summary()
     assert result.accuracy["hausdorff"] < 1.5e-3
-    assert result.drift_position < 1e-3 and result.drift_angle < np.radians(6.0)
+    # The tactile estimate's centre random-walks with the sensors' noise: 0.5-1.4 mm in 20 s
+    # for different noise draws, against 0.1-0.3 mm from exact contacts.
+    assert result.drift_position < (1e-3 if name == "explore" else 2.5e-3)
+    assert result.drift_angle < np.radians(6.0)
 
 
 def test_dxgrip_explore_reports_a_lost_grasp_and_fits_the_samples_taken(tmp_path, capsys):

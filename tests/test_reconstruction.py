@@ -295,3 +295,25 @@ def test_unregularised_fit_of_a_hemisphere_at_high_degree_is_refused():
     d = d[d[:, 2] > 0.3]
     with pytest.raises(ReconstructionError, match="condition number"):
         fit_spherical_harmonics(0.03 * d, 14, 0.0, min_coverage=0.0)
+
+
+def test_online_fit_copies_share_no_accumulator():
+    """Drake clones a reconstructor's abstract state (this fit) at every update: a copy must
+    go on independently of the original, and agree with it on what they both saw."""
+    import copy
+
+    rng = np.random.default_rng(4)
+    points = rng.normal(size=(700, 3))
+    fit = OnlineSphericalHarmonicFit(4)
+    fit.add(points[:300])
+    twin = copy.deepcopy(fit)
+    twin.add(points[300:])
+    assert (fit.count, twin.count) == (300, 700)
+    fresh = OnlineSphericalHarmonicFit(4)
+    fresh.add(points)
+    np.testing.assert_allclose(twin.solve(1e-6, min_coverage=0).coefficients,
+                               fresh.solve(1e-6, min_coverage=0).coefficients, rtol=1e-12)
+    once = OnlineSphericalHarmonicFit(4)
+    once.add(points[:300])
+    np.testing.assert_allclose(fit.solve(1e-6, min_coverage=0).coefficients,
+                               once.solve(1e-6, min_coverage=0).coefficients, rtol=1e-12)
