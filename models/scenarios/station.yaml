@@ -121,3 +121,16 @@ explore_tactile:
   duration_s: 20.0
   exploration: {contacts: tactile, degree: 4, regularization: "1e-6", speed: 0.04,
                 sweep_radius: 0.017}
+
+# The paper's Fig. 16 object (a hemisphere on a 45 deg cone) explored like the ellipsoid.  Its
+# reconstruction misses issue 5's targets (about 10-12 % rms radial error after 20 s): see
+# benchmarks/bench_exploration.py and the issue's notes (kinks the object pivots about, and a
+# conical side with no curvature, hence no holonomy, leave half its directions unexplored).
+explore_cone:
+  object: cone_sphere
+  object_rpy_deg: [90, 0, 0]
+  flange_rpy_deg: [0, 0, 0]
+  grasp: {initial_separation: 0.0505, grasp_force: 5.0, admittance: 0.02}
+  duration_s: 20.0
+  exploration: {contacts: contact_results, degree: 4, regularization: "1e-6", speed: 0.04,
+                sweep_radius: 0.017}
