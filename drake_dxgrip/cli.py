@@ -137,7 +137,12 @@ def _station_scenario(args, default_name):
 
 
 def _explore(args) -> int:
-    from drake_dxgrip.explore import reconstruction_mesh, run_exploration, save_reconstruction
+    from drake_dxgrip.explore import (
+        reconstruction_mesh,
+        run_exploration,
+        save_reconstruction,
+        show_reconstruction,
+    )
 
     scenario = _station_scenario(args, "explore")
     meshcat = None
@@ -151,6 +156,8 @@ def _explore(args) -> int:
     result = run_exploration(scenario, meshcat=meshcat, progress=lambda t, total: bar(
         int(round(100 * t / total)), 100, f"t = {t:.1f} s of {total:.1f} s"))
     bar.close()
+    if meshcat is not None and result.fit is not None and result.X_WE is not None:
+        show_reconstruction(meshcat, result)
     if meshcat is not None and args.html:
         with open(args.html, "w") as f:
             f.write(meshcat.StaticHtml())

@@ -170,6 +170,8 @@ class ExplorationResult:
     accuracy: dict = field(default_factory=dict)
     # Wall-clock seconds and the real-time rate.
     wall_time: float = 0.0
+    # The estimate's frame in the world at the end (where the robot believes the object is).
+    X_WE: RigidTransform | None = None
     # (simulated time s, samples so far) every half second: samples per update vary (the
     # near-deepest contact-surface vertices), so a sample's index is not proportional to time.
     sample_history: list = field(default_factory=list)
@@ -271,6 +273,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     t0 = recon.initial_time(recon_context)
     X_OE = None
     drift = (float("nan"), float("nan"))
+    X_WE = None
     if not math.isnan(t0):
         X_OE = poses[round(t0, 9)].inverse() @ recon.GetOutputPort(
             "initial_estimate").Eval(recon_context)
@@ -291,7 +294,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
         except ExplorationError as exc:
             fit_error = str(exc)
     return ExplorationResult(fit=fit, fit_error=fit_error, points_E=recorder.points_E,
-                             X_OE=X_OE, duration=context.get_time(),
+                             X_OE=X_OE, X_WE=X_WE, duration=context.get_time(),
                              grasp_lost_at=lost[0] if lost else None,
                              coverage=online.coverage(), drift_position=drift[0],
                              drift_angle=drift[1], accuracy=accuracy, wall_time=wall,
@@ -309,6 +312,20 @@ def reconstruction_mesh(fit: FitResult, X_OE: RigidTransform, subdivisions: int 
     p_E = _fit_radius_along(fit, d)[:, None] * d
     p_O = p_E @ X_OE.rotation().matrix().T + X_OE.translation()
     return trimesh.Trimesh(vertices=p_O, faces=np.asarray(sphere.faces), process=False)
+
+
+def show_reconstruction(meshcat, result: ExplorationResult, path: str = "reconstruction"):
+    """Draw the reconstruction in Meshcat where the robot believes the object is (at its
+    final pose estimate ``X_WE X_EO``), translucent over the simulated object."""
+    from pydrake.geometry import Rgba, SurfaceTriangle, TriangleSurfaceMesh
+
+    if result.fit is None or result.X_OE is None or result.X_WE is None:
+        raise ExplorationError(f"no reconstruction to show: {result.fit_error or 'no estimate'}")
+    mesh = reconstruction_mesh(result.fit, result.X_OE, subdivisions=4)
+    drake_mesh = TriangleSurfaceMesh([SurfaceTriangle(*map(int, f)) for f in mesh.faces],
+                                     [np.asarray(v, float) for v in mesh.vertices])
+    meshcat.SetObject(path, drake_mesh, Rgba(0.1, 0.5, 0.9, 0.45))
+    meshcat.SetTransform(path, result.X_WE @ result.X_OE.inverse())
 
 
 def save_reconstruction(path, result: ExplorationResult, scenario) -> None:

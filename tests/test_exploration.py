@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+import trimesh
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
@@ -385,8 +386,9 @@ def test_dxgrip_explore_reports_a_lost_grasp_and_fits_the_samples_taken(tmp_path
     squeeze vanishes, the grasp is lost, the run stops and what was sampled is still fitted."""
     from drake_dxgrip.cli import main
 
-    out = tmp_path / "recon.npz"
+    out, html = tmp_path / "recon.npz", tmp_path / "explore.html"
     rc = main(["explore", "--duration", "8", "--json", "--quiet", "--out", str(out),
+               "--html", str(html), "--mesh", str(tmp_path / "recon.obj"),
                "--scenario-text", "{object_rpy_deg: [90, 0, 0], grasp: "
                "{initial_separation: 0.0505, min_separation: 0.047}}"])
     captured = capsys.readouterr()
@@ -398,3 +400,8 @@ def test_dxgrip_explore_reports_a_lost_grasp_and_fits_the_samples_taken(tmp_path
     saved = np.load(out)
     assert len(saved["points_E"]) == summary["samples"] > 1000
     assert summary["rms_radial_error_rel"] < 0.05  # a partial exploration, still the ellipsoid
+    assert html.stat().st_size > 1e6  # a self-contained replay, the reconstruction drawn in
+    mesh = trimesh.load(tmp_path / "recon.obj")
+    assert mesh.is_watertight
+    # The mesh is in the object's frame O: the ellipsoid's semi-axes within a millimetre.
+    np.testing.assert_allclose(mesh.extents / 2, ELLIPSOID, atol=1e-3)
