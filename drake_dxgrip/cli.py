@@ -136,6 +136,18 @@ def _station_scenario(args, default_name):
     return load_named_station_scenario(args.scenario or default_name, text=extra)
 
 
+def _meshcat(args):
+    """A Meshcat for --meshcat (its address on stderr) or --html, else None."""
+    if not (args.meshcat or args.html):
+        return None
+    from pydrake.geometry import Meshcat
+
+    meshcat = Meshcat()
+    if args.meshcat:
+        print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr)
+    return meshcat
+
+
 def _explore(args) -> int:
     from drake_dxgrip.explore import (
         reconstruction_mesh,
@@ -145,13 +157,7 @@ def _explore(args) -> int:
     )
 
     scenario = _station_scenario(args, "explore")
-    meshcat = None
-    if args.meshcat or args.html:
-        from pydrake.geometry import Meshcat
-
-        meshcat = Meshcat()
-        if args.meshcat:
-            print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr)
+    meshcat = _meshcat(args)
     bar = _Progress(enabled=not args.quiet)
     result = run_exploration(scenario, meshcat=meshcat, progress=lambda t, total: bar(
         int(round(100 * t / total)), 100, f"t = {t:.1f} s of {total:.1f} s"))
@@ -198,13 +204,7 @@ def _simulate(args) -> int:
     from drake_dxgrip.station import MakeDxGripStation, station_plant
 
     scenario = _station_scenario(args, "Defaults")
-    meshcat = None
-    if args.meshcat or args.html:
-        from pydrake.geometry import Meshcat
-
-        meshcat = Meshcat()
-        if args.meshcat:
-            print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr)
+    meshcat = _meshcat(args)
     diagram = MakeDxGripStation(scenario, meshcat)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
@@ -258,6 +258,19 @@ def _simulate(args) -> int:
     return 0
 
 
+def _station_arguments(parser, scenario_help: str, object_help: str) -> None:
+    """The arguments ``simulate`` and ``explore`` share."""
+    parser.add_argument("scenario_file", nargs="?", help="station scenario YAML file")
+    parser.add_argument("--scenario", help=scenario_help)
+    parser.add_argument("--object", help=object_help)
+    parser.add_argument("--scenario-text", help="YAML merged over the scenario")
+    parser.add_argument("--duration", type=float, help="simulated seconds")
+    parser.add_argument("--meshcat", action="store_true", help="visualize live in Meshcat")
+    parser.add_argument("--html", help="write a self-contained Meshcat replay here")
+    parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    parser.add_argument("--quiet", action="store_true", help="no progress display")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dxgrip", description="Dexterous manipulation by rolling with DxGrip-II, in Drake."
@@ -283,33 +296,18 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--quiet", action="store_true", help="no progress display")
     plan.set_defaults(func=_plan)
     sim = sub.add_parser("simulate", help="simulate the DxGrip-II station")
-    sim.add_argument("scenario_file", nargs="?", help="station scenario YAML file")
-    sim.add_argument("--scenario", help="a named scenario (of the file, or of "
-                                        "models/scenarios/station.yaml)")
-    sim.add_argument("--object", help="sphere:R, ellipsoid:A,B,C, cone_sphere, mesh:PATH (m)")
-    sim.add_argument("--scenario-text", help="YAML merged over the scenario")
-    sim.add_argument("--duration", type=float, help="simulated seconds")
-    sim.add_argument("--meshcat", action="store_true", help="visualize live in Meshcat")
-    sim.add_argument("--html", help="write a self-contained Meshcat replay here")
-    sim.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
-    sim.add_argument("--quiet", action="store_true", help="no progress display")
+    _station_arguments(sim, "a named scenario (of the file, or of "
+                            "models/scenarios/station.yaml)",
+                       "sphere:R, ellipsoid:A,B,C, cone_sphere, mesh:PATH (m)")
     sim.set_defaults(func=_simulate)
 
     ex = sub.add_parser("explore", help="explore an object by rolling and reconstruct it")
-    ex.add_argument("scenario_file", nargs="?", help="station scenario YAML file")
-    ex.add_argument("--scenario", help="a named scenario (default: explore; explore_tactile "
-                                       "senses the contacts from the force/torque sensors)")
-    ex.add_argument("--object", help="sphere:R, ellipsoid:A,B,C, cone_sphere, "
-                                     "harmonics:PATH.npz (m)")
-    ex.add_argument("--scenario-text", help="YAML merged over the scenario")
-    ex.add_argument("--duration", type=float, help="simulated seconds")
+    _station_arguments(ex, "a named scenario (default: explore; explore_tactile senses the "
+                           "contacts from the force/torque sensors; explore_cone)",
+                       "sphere:R, ellipsoid:A,B,C, cone_sphere, harmonics:PATH.npz (m)")
     ex.add_argument("--out", help="write the reconstruction (coefficients, settings) .npz")
     ex.add_argument("--mesh", help="write the reconstruction as a mesh in the object's frame")
     ex.add_argument("--plot", help="write a PNG of the samples and the radial error")
-    ex.add_argument("--meshcat", action="store_true", help="visualize live in Meshcat")
-    ex.add_argument("--html", help="write a self-contained Meshcat replay here")
-    ex.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
-    ex.add_argument("--quiet", action="store_true", help="no progress display")
     ex.set_defaults(func=_explore)
     return parser
 

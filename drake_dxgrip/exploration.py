@@ -36,7 +36,10 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from drake_dxgrip.errors import ExplorationError, ReconstructionError
 from drake_dxgrip.explorer import ExplorationController  # noqa: F401 - re-exported
 from drake_dxgrip.gripper import SIDES, dxgrip_geometry
-from drake_dxgrip.reconstruction import OnlineSphericalHarmonicFit
+from drake_dxgrip.reconstruction import (  # noqa: F401 - fibonacci_directions re-exported
+    OnlineSphericalHarmonicFit,
+    fibonacci_directions,
+)
 from drake_dxgrip.station import MakeDxGripStation, TaskSpec
 
 # Layout of the "estimate" discrete-state group.
@@ -44,20 +47,6 @@ _INIT, _O, _R, _COUNT, _PTS, _W = 0, slice(1, 4), slice(4, 13), 13, slice(14, 20
 # The estimate's start: time, and X_WE there (o, R column-major).
 _T0, _O0, _R0 = 23, slice(24, 27), slice(27, 36)
 _NX = 36
-
-
-def fibonacci_directions(n: int) -> np.ndarray:
-    """``n`` nearly uniform unit vectors on the sphere (a Fibonacci lattice).
-
-    Returns
-    -------
-    (n, 3) float
-    """
-    k = np.arange(n) + 0.5
-    z = 1.0 - 2.0 * k / n
-    phi = np.pi * (1.0 + np.sqrt(5.0)) * k
-    s = np.sqrt(1.0 - z * z)
-    return np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
 
 
 def skew(v) -> np.ndarray:
