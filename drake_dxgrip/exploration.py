@@ -473,10 +473,9 @@ class ShapeReconstructor(LeafSystem):
             x[_COUNT] += len(p_E)
             covered = state.get_mutable_discrete_state(self._covered)
             grid = covered.get_value().copy()
-            for p in p_E:
-                norm = np.linalg.norm(p)
-                if norm > 0:
-                    grid[self._directions @ (p / norm) >= self._cos_coverage] = 1.0
+            norms = np.linalg.norm(p_E, axis=1)
+            unit = p_E[norms > 0] / norms[norms > 0, None]
+            grid[np.any(unit @ self._directions.T >= self._cos_coverage, axis=0)] = 1.0
             covered.SetFromVector(grid)
         estimate.SetFromVector(x)
 

@@ -46,6 +46,7 @@ from pydrake.visualization import ApplyVisualizationConfig, VisualizationConfig
 
 from drake_dxgrip.controllers import GraspForceController, GraspForceParams, SqueezeForce
 from drake_dxgrip.errors import DxGripError, ScenarioError
+from drake_dxgrip.explore import parse_regularization
 from drake_dxgrip.gripper import (
     SIDES,
     add_dxgrip,
@@ -234,14 +235,10 @@ def _validate(s: StationScenario):
     if e.contacts not in ("contact_results", "tactile"):
         raise ScenarioError(f"scenario field 'exploration.contacts' must be 'contact_results' "
                             f"or 'tactile', got {e.contacts!r}")
-    if e.regularization != "gcv":
-        try:
-            lam = float(e.regularization)
-        except ValueError:
-            lam = -1.0
-        if not lam >= 0:
-            raise ScenarioError(f"scenario field 'exploration.regularization' must be 'gcv' or "
-                                f"a number >= 0, got {e.regularization!r}")
+    try:
+        parse_regularization(e.regularization)
+    except DxGripError as exc:
+        raise ScenarioError(f"scenario field 'exploration.regularization': {exc}") from exc
     if not (e.speed > 0 and e.sweep_radius > 0 and e.loops_per_sweep >= 1
             and e.start_time >= 0 and e.degree >= 0 and e.turn_rate > 0
             and e.turn_acceleration > 0):
