@@ -187,6 +187,10 @@ def _explore(args) -> int:
     if result.grasp_lost_at is not None:
         print(f"dxgrip explore: the grasp was lost at t = {result.grasp_lost_at:.3f} s; "
               f"the {result.samples} samples taken until then were kept", file=sys.stderr)
+    if result.jaw_beyond_limits_at is not None:
+        print(f"dxgrip explore: from t = {result.jaw_beyond_limits_at:.3f} s the jaw command "
+              f"needed a crank beyond its joint range (the jaws lagged it at the hard stops)",
+              file=sys.stderr)
     if result.fit is None:
         print(f"dxgrip explore: no reconstruction: {result.fit_error}", file=sys.stderr)
         return 1

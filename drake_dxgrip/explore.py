@@ -175,6 +175,9 @@ class ExplorationResult:
     # (simulated time s, samples so far) every half second: samples per update vary (the
     # near-deepest contact-surface vertices), so a sample's index is not proportional to time.
     sample_history: list = field(default_factory=list)
+    # When the jaw command first needed a crank beyond its joint range (held by the hard
+    # stops, so the jaws lagged the command), None if never.
+    jaw_beyond_limits_at: float | None = None
 
     @property
     def samples(self) -> int:
@@ -184,6 +187,7 @@ class ExplorationResult:
         """A JSON-ready summary."""
         out = {"samples": self.samples, "coverage": self.coverage,
                "duration_s": self.duration, "grasp_lost_at_s": self.grasp_lost_at,
+               "jaw_beyond_limits_at_s": self.jaw_beyond_limits_at,
                "pose_drift_position_m": self.drift_position,
                "pose_drift_angle_rad": self.drift_angle,
                "wall_time_s": self.wall_time,
@@ -241,13 +245,17 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     recon_context = recon.GetMyContextFromRoot(context)
     body = plant.GetBodyByName("object")
     lost_port = diagram.GetOutputPort("grasp.grasp_lost")
+    limits_port = diagram.GetOutputPort("jaw.beyond_limits")
     poses = {}
     lost = []
+    beyond = []
     history = []
 
     def monitor(root):
         if math.isnan(recon.initial_time(recon_context)):
             poses[round(root.get_time(), 9)] = plant.EvalBodyPoseInWorld(plant_context, body)
+        if not beyond and limits_port.Eval(root)[0] > 0.5:
+            beyond.append(root.get_time())
         if lost_port.Eval(root)[0] > 0.5:
             lost.append(root.get_time())
             return EventStatus.ReachedTermination(diagram, "grasp lost")
@@ -298,7 +306,8 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
                              grasp_lost_at=lost[0] if lost else None,
                              coverage=online.coverage(), drift_position=drift[0],
                              drift_angle=drift[1], accuracy=accuracy, wall_time=wall,
-                             sample_history=history)
+                             sample_history=history,
+                             jaw_beyond_limits_at=beyond[0] if beyond else None)
 
 
 def reconstruction_mesh(fit: FitResult, X_OE: RigidTransform, subdivisions: int = 5):

@@ -29,6 +29,20 @@ The figure-eight sweep
     degree 9 after 1 m of path (10 figure-eights; 0.91-0.99 after 2 m) against 0.55-0.6 for
     random paths.
 
+What it does not do: vertices and developable parts (the paper's Fig. 16 ``cone_sphere``)
+    The squeeze settles such an object into its narrowest grasp, lying on a cone generator
+    (42.7 mm wide, against 50 mm standing on the apex, for the default 25 mm hemisphere on a
+    45 deg cone).  A line contact leaves one rolling freedom: the object only precesses about
+    its apex, and the upper pad must move 42.7 mm per radian of it, so the jaws' 34 mm offset
+    allows about +-46 deg (+-65 deg of the cone's azimuth); the conical side (K = 0) gives
+    loops no holonomy.  Dragged along the generator it pivots on its apex or rim as the
+    rolling kinematics say (tests/test_station.py), and stood on its apex, circles of constant
+    offset turn it about its axis by holonomy (about 90 deg per second).  But on a vertex the
+    soft-finger model fails: the drag at two horizontally offset contacts has a moment about
+    the pads' normal that a point contact cannot resist, the object slips in spin relative to
+    both pads, and the pose estimate drifts with it (tens of degrees in 20 s).  This gait
+    samples about half of the cone's azimuths in 20 s (benchmarks/bench_exploration.py).
+
 :class:`ExplorationController` drives the station's external jaw offset and pad inputs with
 this gait.  It knows nothing of the object: the tactile centroids give the contacts, whose
 offset from the sphere's symmetric placement (a non-spherical object's contacts are not

@@ -473,7 +473,8 @@ def separation_and_offset(q_upper, q_lower, geometry: DxGripGeometry | None = No
 
 
 def crank_angles_for(separation: float, offset: float,
-                     geometry: DxGripGeometry | None = None) -> tuple[float, float]:
+                     geometry: DxGripGeometry | None = None, *,
+                     within_limits: bool = True) -> tuple[float, float]:
     """Crank angles that put the pads ``separation`` apart with the upper pad ``offset`` ahead.
 
     The inverse of :func:`separation_and_offset`. With ``σ = (q_u + q_l)/2`` and
@@ -493,6 +494,10 @@ def crank_angles_for(separation: float, offset: float,
         Upper pad centre minus lower pad centre along ``x_F`` (m).
     geometry : DxGripGeometry, optional
         The shipped model's if omitted.
+    within_limits : bool
+        Refuse angles outside the cranks' joint range (the default); with False they are
+        returned as they are (a set-point that the joints' hard stops will not let the cranks
+        reach; :func:`cranks_within_limits` tells).
 
     Returns
     -------
@@ -502,8 +507,8 @@ def crank_angles_for(separation: float, offset: float,
     Raises
     ------
     GripperError
-        If the pair is beyond the linkage's reach or needs a crank outside its joint limits;
-        the message gives the numbers.
+        If the pair is beyond the linkage's reach or (``within_limits``) needs a crank outside
+        its joint limits; the message gives the numbers.
     """
     g = dxgrip_geometry() if geometry is None else geometry
     L = g.crank_length
@@ -521,9 +526,16 @@ def crank_angles_for(separation: float, offset: float,
     sigma = float(np.arcsin(half_chord))
     q_upper, q_lower = sigma + delta, sigma - delta
     lo, hi = g.crank_lower, g.crank_upper
-    if not (lo - _TOL <= q_upper <= hi + _TOL and lo - _TOL <= q_lower <= hi + _TOL):
+    if within_limits and not cranks_within_limits(q_upper, q_lower, g):
         raise GripperError(
             f"{where} is out of reach: it needs crank angles upper {np.degrees(q_upper):.1f} deg"
             f", lower {np.degrees(q_lower):.1f} deg, outside the joint range "
             f"[{np.degrees(lo):.1f}, {np.degrees(hi):.1f}] deg")
     return q_upper, q_lower
+
+
+def cranks_within_limits(q_upper: float, q_lower: float,
+                         geometry: DxGripGeometry | None = None) -> bool:
+    """Whether both crank angles (rad) lie in the cranks' joint range (to 1e-9 rad)."""
+    g = dxgrip_geometry() if geometry is None else geometry
+    return all(g.crank_lower - _TOL <= q <= g.crank_upper + _TOL for q in (q_upper, q_lower))

@@ -22,9 +22,9 @@
 Exported ports (``"{system}.{port}"``): ``plant.state``, ``plant.contact_results``,
 ``plant.body_poses``, ``{upper,lower}_ft.wrench_S``, ``{upper,lower}_tactile.centroid_S`` /
 ``.normal_force`` / ``.tangential_force_S`` / ``.torsion`` / ``.in_contact``,
-``grasp.separation``, ``grasp.mode``, ``grasp.grasp_lost``, ``grasp.squeeze``, ``jaw.offset``.  With
-``external_task=True`` the jaw offset and pad angles are inputs instead: ``jaw.offset``,
-``jaw.pad_angles``, ``jaw.pad_rates`` (optional).
+``grasp.separation``, ``grasp.mode``, ``grasp.grasp_lost``, ``grasp.squeeze``, ``jaw.offset``,
+``jaw.beyond_limits``.  With ``external_task=True`` the jaw offset and pad angles are inputs
+instead: ``jaw.offset``, ``jaw.pad_angles``, ``jaw.pad_rates`` (optional).
 """
 
 # No ``from __future__ import annotations``: yaml_load_typed reads field types at run time.
@@ -51,6 +51,7 @@ from drake_dxgrip.gripper import (
     SIDES,
     add_dxgrip,
     crank_angles_for,
+    cranks_within_limits,
     dxgrip_geometry,
     jaw_positions,
 )
@@ -274,13 +275,18 @@ class JawCommand(LeafSystem):
         - pad_rates (optional)
         output_ports:
         - desired_state
+        - beyond_limits
 
     ``separation`` (1,) and ``offset`` (1,) metres; ``pad_angles`` (2,) radians and
     ``pad_rates`` (2,) rad/s of the upper and lower pads, both about the flange's z axis (the
     lower pad's outward normal; the upper pad's joint axis is reversed, so its joint angle is
     the negated value); unconnected rates are zero.  ``desired_state`` (8,) in the order of
     :data:`drake_dxgrip.gripper.ACTUATOR_NAMES`, positions then velocities (crank rates 0:
-    the actuators' PD then damps the cranks).
+    the actuators' PD then damps the cranks).  A separation and offset that need a crank
+    outside its joint range (say, the squeeze closing the jaws at a large offset on an object
+    that slipped out) are passed on as they are: the cranks' hard stops hold them, as on the
+    real gripper, and ``beyond_limits`` (1,) is 1 while that lasts (0 otherwise).  A pair beyond
+    the linkage's reach altogether raises :class:`~drake_dxgrip.errors.GripperError`.
     """
 
     def __init__(self):
@@ -290,9 +296,16 @@ class JawCommand(LeafSystem):
         self._angles = self.DeclareVectorInputPort("pad_angles", 2)
         self._rates = self.DeclareVectorInputPort("pad_rates", 2)
         self.DeclareVectorOutputPort("desired_state", 8, self._calc)
+        self.DeclareVectorOutputPort(
+            "beyond_limits", 1,
+            lambda c, out: out.SetFromVector([float(not cranks_within_limits(*self._cranks(c)))]))
+
+    def _cranks(self, context):
+        return crank_angles_for(self._sep.Eval(context)[0], self._off.Eval(context)[0],
+                                within_limits=False)
 
     def _calc(self, context, out):
-        q_u, q_l = crank_angles_for(self._sep.Eval(context)[0], self._off.Eval(context)[0])
+        q_u, q_l = self._cranks(context)
         a_u, a_l = self._angles.Eval(context)
         w_u, w_l = self._rates.Eval(context) if self._rates.HasValue(context) else (0.0, 0.0)
         out.SetFromVector([q_u, q_l, -a_u, a_l, 0.0, 0.0, -w_u, w_l])
@@ -405,7 +418,9 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
         builder.Connect(pads.GetOutputPort("angles"), jaw.GetInputPort("pad_angles"))
         builder.Connect(pads.GetOutputPort("rates"), jaw.GetInputPort("pad_rates"))
         builder.ExportOutput(offset.get_output_port(), "jaw.offset")
-    builder.Connect(jaw.get_output_port(), plant.get_desired_state_input_port(gripper))
+    builder.Connect(jaw.GetOutputPort("desired_state"),
+                    plant.get_desired_state_input_port(gripper))
+    builder.ExportOutput(jaw.GetOutputPort("beyond_limits"), "jaw.beyond_limits")
     for port in ("separation", "mode", "grasp_lost"):
         builder.ExportOutput(grasp.GetOutputPort(port), f"grasp.{port}")
     builder.ExportOutput(plant.get_state_output_port(), "plant.state")

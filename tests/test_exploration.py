@@ -350,6 +350,23 @@ def test_dxgrip_explore_reports_too_little_coverage_and_keeps_the_samples(tmp_pa
     assert not (tmp_path / "r.npz").exists()
 
 
+def test_dxgrip_explore_reports_a_jaw_command_beyond_the_crank_limits(capsys):
+    """A 24 mm ball: at its 22 mm grasp the jaws reach about 30 mm of offset, and the gait's
+    34 mm sweeps ask for more.  The run goes on (the cranks' stops hold) and says when."""
+    from drake_dxgrip.cli import main
+
+    rc = main(["explore", "--object", "sphere:0.012", "--duration", "2.5", "--json", "--quiet",
+               "--scenario-text", "{grasp: {initial_separation: 0.026}, "
+               "exploration: {degree: 2}}"])
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    assert rc == 0 and summary["grasp_lost_at_s"] is None
+    assert 0.6 < summary["jaw_beyond_limits_at_s"] < 2.5
+    assert summary["duration_s"] == pytest.approx(2.5)
+    assert f"{summary['jaw_beyond_limits_at_s']:.3f} s" in captured.err
+    assert "beyond its joint range" in captured.err
+
+
 def test_dxgrip_explore_rejects_bad_exploration_settings(capsys):
     from drake_dxgrip.cli import main
 

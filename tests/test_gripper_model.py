@@ -19,6 +19,7 @@ from drake_dxgrip.gripper import (
     add_dxgrip,
     complete_dxgrip,
     crank_angles_for,
+    cranks_within_limits,
     desired_state,
     dxgrip_geometry,
     ft_weld_reaction,
@@ -269,6 +270,18 @@ def test_crank_angles_for_out_of_reach_raises_with_numbers(separation, offset, n
     for number in numbers:
         assert number in str(info.value)
 
+
+
+def test_crank_angles_beyond_the_joint_range_on_request_still_solve_the_linkage():
+    with pytest.raises(GripperError):
+        crank_angles_for(0.030, 0.040)
+    q_upper, q_lower = crank_angles_for(0.030, 0.040, within_limits=False)
+    assert np.degrees([q_upper, q_lower]) == pytest.approx([-23.1, 83.1], abs=0.05)
+    assert separation_and_offset(q_upper, q_lower) == pytest.approx((0.030, 0.040), abs=1e-14)
+    assert not cranks_within_limits(q_upper, q_lower)
+    assert cranks_within_limits(*crank_angles_for(0.040, 0.020))
+    with pytest.raises(GripperError, match="twice the crank length"):  # no linkage solution
+        crank_angles_for(0.200, 0.0, within_limits=False)
 
 # --------------------------------------------------------------------------- contact and sensing
 

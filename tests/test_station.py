@@ -195,6 +195,69 @@ def test_equal_and_opposite_pad_rotations_reorient_as_the_soft_hard_finger_model
     assert (up[2] - up[1]) * (low[2] - low[1]) < 0
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("offset, pivot", [(-0.034, "apex"), (0.034, "rim")])
+def test_the_cone_pivots_over_its_apex_and_rim_as_the_rolling_kinematics_predict(offset, pivot):
+    """Drake physics against kinematics over the Fig. 16 object's kinks.  Lying on a generator
+    (its axis 45 deg from the pads' normal), the cone is dragged by the upper pad along the
+    generator: it pivots without slip on the apex (drag towards the apex) or on the rim
+    (towards the rim) while the cap rolls on the upper pad.  Both pivots sit R from the cap's
+    centre, so at tilt ``e`` (the pad normal's angle from the cone's axis for the apex, from
+    its equatorial plane for the rim) the cap's material point under the upper pad moves at
+    ``R (1 + cos e) de/dt``: a drag ``|d|`` leaves ``e + sin e = e0 + sin e0 - |d| / R``
+    (``e0 = 45 deg``).  Dragging back must return it to lying (no slip)."""
+    from scipy.optimize import brentq
+
+    from drake_dxgrip.objects import CONE_SPHERE_DEFAULT
+
+    R = CONE_SPHERE_DEFAULT[0]
+    e0 = np.radians(45.0)
+    e_theory = brentq(lambda e: e + np.sin(e) - (e0 + np.sin(e0) - abs(offset) / R), 0.0, e0)
+    scenario = load_named_station_scenario("explore_cone", text=(
+        "{object_rpy_deg: [0, 45, 0], "
+        f"task: {{times: [1.0, 3.0, 4.0, 6.0], offset: [0.0, {offset}, {offset}, 0.0]}}}}"))
+    run = Run(scenario)
+
+    def tilt():  # angle (rad) between the upper pad's normal (world +z) and O's axis
+        z_O = run.pose("object").rotation().col(2)
+        return float(np.arccos(np.clip(z_O[2], -1.0, 1.0)))
+
+    run.advance(1.0)
+    assert np.degrees(tilt()) == pytest.approx(45.0, abs=0.5)  # lying on a generator
+    run.advance(3.5)
+    e = tilt() if pivot == "apex" else 0.5 * np.pi - tilt()
+    assert np.degrees(e) == pytest.approx(np.degrees(e_theory), abs=2.0)
+    assert np.degrees(e_theory) < 5.0  # nearly standing on the apex / on the rim
+    run.advance(6.5)
+    assert np.degrees(tilt()) == pytest.approx(45.0, abs=1.0)
+    assert run.port("grasp.grasp_lost")[0] == 0.0
+
+
+def test_a_jaw_command_beyond_the_crank_limits_is_held_by_the_hard_stops_and_flagged():
+    """A 24 mm ball rolled to a 34 mm offset: at that separation the linkage needs the lower
+    crank beyond its 75 deg stop (the reach there is about 30 mm).  The station must not fail:
+    the stops hold the cranks, the offset falls short, and ``jaw.beyond_limits`` says so."""
+    from drake_dxgrip.gripper import dxgrip_geometry, separation_and_offset
+
+    scenario = load_named_station_scenario("explore", text=(  # jaw normals along gravity
+        "{object: 'sphere:0.012', grasp: {initial_separation: 0.026}, "
+        "task: {times: [0.6, 1.4], offset: [0.0, 0.034]}}"))
+    run = Run(scenario)
+    run.advance(0.6)
+    assert run.port("jaw.beyond_limits")[0] == 0.0
+    run.advance(2.0)
+    assert run.port("jaw.beyond_limits")[0] == 1.0
+    g = dxgrip_geometry()
+    q = [run.plant.GetJointByName(f"{side}_crank_joint").get_angle(run.plant_context)
+         for side in ("upper", "lower")]
+    assert max(q) <= g.crank_upper + np.radians(1.0) and min(q) >= g.crank_lower - np.radians(1.0)
+    assert max(abs(x) for x in q) > g.crank_upper - np.radians(1.0)  # at a stop
+    separation, offset = separation_and_offset(*q)
+    assert 0.025 < offset < 0.032  # short of the command (about 29.6 mm)
+    assert separation == pytest.approx(0.022, abs=0.001)  # still squeezing the ball
+    assert run.port("grasp.squeeze")[0] == pytest.approx(5.0, rel=0.1)
+
+
 def test_cli_simulate_prints_the_summary_and_writes_a_replay(tmp_path):
     import json
     import subprocess
