@@ -48,10 +48,20 @@ def _run(job):
     for degree in DEGREES:
         try:
             fit = fit_spherical_harmonics(result.points_E, degree, regularization,
-                                          e.smoothness_order, min_coverage=0.3)
+                                          e.smoothness_order, min_coverage=0.3,
+                                          weighting=e.weighting)
             sweep[degree] = evaluate_reconstruction(fit, result.X_OE, scenario.object)
         except Exception as exc:  # noqa: BLE001 - reported in the table
             sweep[degree] = {"error": str(exc)}
+    # The same samples at the scenario's degree with the other weighting, side by side.
+    other = "samples" if e.weighting == "directions" else "directions"
+    try:
+        fit = fit_spherical_harmonics(result.points_E, e.degree, regularization,
+                                      e.smoothness_order, min_coverage=0.3, weighting=other)
+        other_error = evaluate_reconstruction(fit, result.X_OE, scenario.object)[
+            "rms_radial_error_rel"]
+    except Exception:  # noqa: BLE001 - reported as nan
+        other_error = float("nan")
     history = []
     times, counts = np.array(result.sample_history).T
     for fraction in (0.25, 0.5, 0.75, 1.0):
@@ -59,14 +69,16 @@ def _run(job):
         k = int(np.interp(t_k, times, counts))
         try:
             fit = fit_spherical_harmonics(result.points_E[:k], e.degree, regularization,
-                                          e.smoothness_order, min_coverage=0.3)
+                                          e.smoothness_order, min_coverage=0.3,
+                                          weighting=e.weighting)
             rel = evaluate_reconstruction(fit, result.X_OE, scenario.object)[
                 "rms_radial_error_rel"]
         except Exception:  # noqa: BLE001
             rel = float("nan")
         history.append((t_k, rel))
     return {"label": label, "scenario": name, "summary": result.summary(), "sweep": sweep,
-            "degree": e.degree, "history": history}
+            "degree": e.degree, "history": history, "weighting": e.weighting,
+            "other": (other, other_error)}
 
 
 def main(argv=None) -> int:
@@ -82,8 +94,8 @@ def main(argv=None) -> int:
     print(f"Exploration by rolling, {args.duration:g} s simulated per run, "
           f"{len(jobs)} runs side by side ({wall:.0f} s wall)\n")
     head = (f"{'object':12s} {'scenario':16s} {'samples':>7s} {'cover':>5s} {'drift':>13s} "
-            f"{'RT':>5s} {'L':>2s} {'rms err':>8s} {'target':>6s} {'Hausd.':>7s}  "
-            + "  ".join(f"L={d}" for d in DEGREES))
+            f"{'RT':>5s} {'L':>2s} {'w':>3s} {'rms err':>8s} {'target':>6s} {'Hausd.':>7s}  "
+            + "  ".join(f"L={d}" for d in DEGREES) + "  other w")
     print(head)
     print("-" * len(head))
     for row, (_, _, _, target) in zip(rows, RUNS):
@@ -97,13 +109,18 @@ def main(argv=None) -> int:
         rt = s["realtime_rate"] or float("nan")
         lost = ("" if s["grasp_lost_at_s"] is None
                 else f"  (grasp lost at {s['grasp_lost_at_s']:.2f} s)")
+        other, other_error = row["other"]
         print(f"{row['label']:12s} {row['scenario']:16s} {s['samples']:7d} {s['coverage']:5.2f} "
-              f"{drift:>13s} {rt:5.2f} {row['degree']:2d} {100 * err:7.2f}% {100 * target:5.0f}% "
-              f"{1e3 * s.get('hausdorff', float('nan')):5.2f}mm  {sweep}{lost}")
+              f"{drift:>13s} {rt:5.2f} {row['degree']:2d} {row['weighting'][:3]:>3s} "
+              f"{100 * err:7.2f}% {100 * target:5.0f}% "
+              f"{1e3 * s.get('hausdorff', float('nan')):5.2f}mm  {sweep}  "
+              f"{other[:3]} {100 * other_error:.2f}%{lost}")
     print("\nrms err: rms over 2000 rays of the fit's radius minus the true one, relative to the "
           "mean radius, at the scenario's degree and lambda; L=d: the same samples fitted at "
-          "degree d. drift: the pose estimate's error at the end (frames aligned at the start). "
-          "RT: real-time rate of each run while all ran at once.")
+          "degree d. w: the fit's weighting (sam: every sample once; dir: every sampled "
+          "direction once); other w: the same samples at the scenario's degree with the other "
+          "weighting. drift: the pose estimate's error at the end (frames aligned at the "
+          "start). RT: real-time rate of each run while all ran at once.")
     if args.plot:
         import matplotlib
 

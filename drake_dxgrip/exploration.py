@@ -37,6 +37,7 @@ from drake_dxgrip.errors import ExplorationError, ReconstructionError
 from drake_dxgrip.explorer import ExplorationController  # noqa: F401 - re-exported
 from drake_dxgrip.gripper import SIDES, dxgrip_geometry
 from drake_dxgrip.reconstruction import (  # noqa: F401 - fibonacci_directions re-exported
+    WEIGHTINGS,
     OnlineSphericalHarmonicFit,
     fibonacci_directions,
 )
@@ -196,6 +197,8 @@ class ShapeReconstructor(LeafSystem):
         Of the online fit (``degree=None``: no fit, no ``coefficients`` port).
     regularization : float or "gcv"
         Of the ``coefficients`` output.
+    weighting : {"samples", "directions"}
+        Of the ``coefficients`` output (see :mod:`drake_dxgrip.reconstruction`).
     period : float
         Update period, seconds (the station's plant step, 3 ms, by default).
     use_tactile : bool
@@ -219,6 +222,7 @@ class ShapeReconstructor(LeafSystem):
 
     def __init__(self, plant, sink=None, *, period: float = 3e-3, use_tactile: bool = False,
                  degree: int | None = 9, smoothness_order: int = 1, regularization="gcv",
+                 weighting: str = "samples",
                  min_normal_force: float = 1.0, start_time: float = 0.0,
                  line_tolerance: float = 5e-5, sample_spacing: float = 0.002,
                  pad_modulus: float = 1.0e6,
@@ -272,6 +276,10 @@ class ShapeReconstructor(LeafSystem):
         self._estimate = self.DeclareDiscreteState(x0)
         self._covered = self.DeclareDiscreteState(len(self._directions))
         self._regularization = regularization
+        if weighting not in WEIGHTINGS:
+            raise ExplorationError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got "
+                                   f"{weighting!r}")
+        self._weighting = weighting
         self._fit = None
         if degree is not None:
             fit = OnlineSphericalHarmonicFit(degree, smoothness_order)
@@ -319,7 +327,8 @@ class ShapeReconstructor(LeafSystem):
 
     def _calc_coefficients(self, context, out):
         try:
-            result = self.get_fit(context).solve(self._regularization)
+            result = self.get_fit(context).solve(self._regularization,
+                                                 weighting=self._weighting)
             out.SetFromVector(result.coefficients)
         except ReconstructionError:
             out.SetFromVector(np.full(out.size(), np.nan))

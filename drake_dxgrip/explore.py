@@ -195,6 +195,7 @@ class ExplorationResult:
                "fit_error": self.fit_error or None}
         if self.fit is not None:
             out.update({"degree": self.fit.degree, "regularization": self.fit.regularization,
+                        "weighting": self.fit.weighting, "fit_count": self.fit.count,
                         "residual_rms_m": self.fit.residual_rms,
                         "fit_warnings": list(self.fit.warnings) or None})
         out.update(self.accuracy)
@@ -231,6 +232,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
         scenario, recorder, use_tactile=e.contacts == "tactile", meshcat=meshcat,
         closed_loop=True, seed=e.seed, start_time=e.start_time, degree=e.degree,
         smoothness_order=e.smoothness_order, regularization=regularization,
+        weighting=e.weighting,
         controller_options={"speed": e.speed, "sweep_radius": e.sweep_radius,
                             "loops_per_sweep": e.loops_per_sweep,
                             "turn_rate": e.turn_rate,
@@ -293,7 +295,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     fit, fit_error, accuracy = None, "", {}
     online = recon.get_fit(recon_context)
     try:
-        fit = online.solve(regularization)
+        fit = online.solve(regularization, weighting=e.weighting)
     except Exception as exc:  # ReconstructionError: too few samples or too little coverage
         fit_error = str(exc)
     if fit is not None and X_OE is not None:

@@ -54,7 +54,7 @@ Coverage
     A fixed set of :data:`COVERAGE_DIRECTIONS` = 2000 near-uniform unit directions (a spherical
     Fibonacci lattice) partitions the sphere into cells (about 4.5 deg across). Each sample
     marks the cell it falls in (its nearest lattice direction, read from a fixed 256 x 512
-    equal-area lookup table, so the update is O(1) per sample and the state is one boolean per
+    equal-area lookup table, so the update is O(1) per sample and the state is a count per
     cell). A lattice direction is *covered* if an occupied cell's direction lies within
     :math:`\\theta_c = 1.5 \\sqrt{4 \\pi} / (L + 1)` of it (capped at :math:`\\pi`):
     :math:`\\sqrt{4\\pi}/(L+1)` is the mean spacing of :math:`(L + 1)^2` points spread evenly
@@ -66,10 +66,24 @@ Coverage
     half-angle :math:`\\beta` has coverage :math:`(1 - \\cos(\\beta + \\theta_c)) / 2`; a
     hemisphere at degree 9, :math:`\\theta_c = 30.5` deg, gives 0.75.)
 
+Weighting: samples or directions
+    Rolling does not sample the surface evenly: the contacts linger where the object rests
+    (a flat face, a vertex it pivots on) and sweep fast across curved parts, and successive
+    samples along a path are strongly correlated.  ``weighting="samples"`` (the default) is
+    the fit above, every sample counted once: densely sampled regions dominate the data
+    term, and ``k`` overstates the independent information (the covariance is then too
+    confident).  ``weighting="directions"`` replaces the samples of each coverage cell by
+    their mean point (the coverage cells above, about 4.5 deg across, finer than any
+    degree this is used at resolves), so that every sampled direction counts once: the same
+    formulas with ``k`` the number of occupied cells.  Duplicating samples then changes
+    nothing; a cell's mean lies inside a convex surface by its sagitta, ``rho (1 - cos 2.25
+    deg)`` (8e-4 ``rho``, 20 um at 25 mm), far below contact-sensing errors.
+
 Online fitting
-    :class:`OnlineSphericalHarmonicFit` accumulates ``G``, ``b``, ``y^T y``, ``k`` and a
-    boolean coverage mask in constant memory (a fixed 256-sample buffer is flushed as one block
-    update, which is what makes single-point updates cheap) and solves exactly as
+    :class:`OnlineSphericalHarmonicFit` accumulates ``G``, ``b``, ``y^T y``, ``k``, per-cell
+    sample counts and sums (for ``weighting="directions"``) in constant memory (a fixed
+    256-sample buffer is flushed as one block update, which is what makes single-point
+    updates cheap) and solves exactly as
     :func:`fit_spherical_harmonics` does -- the batch fit *is* one online block.
 
 Units are SI: metres for points, radii, residuals and standard deviations; radians for angles.
@@ -102,6 +116,7 @@ __all__ = [
     "fibonacci_directions",
     "fit_spherical_harmonics",
     "smoothness_penalty",
+    "WEIGHTINGS",
 ]
 
 
@@ -109,6 +124,8 @@ __all__ = [
 COVERAGE_DIRECTIONS = 2000
 #: Coverage angle, in units of the mean spacing ``sqrt(4 pi) / (L + 1)`` of degree ``L``.
 COVERAGE_FACTOR = 1.5
+#: How samples are weighted in a fit (see the module docstring).
+WEIGHTINGS = ("samples", "directions")
 #: Smallest covered fraction a fit accepts by default (see the module docstring).
 MIN_COVERAGE = 0.5
 #: Samples closer than this to O's origin (m) have no usable direction and are rejected.
@@ -307,7 +324,7 @@ class FitResult:
     smoothness_order : int
         ``p`` of the penalty ``D = diag((l (l + 1))**p)``.
     count : int
-        Number of samples ``k``.
+        Number of samples ``k`` (with ``weighting="directions"``, of occupied cells).
     residual_rms : float
         ``sqrt(|(I - A) y|**2 / k)``, metres.
     sigma2 : float
@@ -326,6 +343,10 @@ class FitResult:
         ``V(lambda) = k |(I - A) y|**2 / (k - tr A)**2`` at the ``lambda`` used, m^2.
     warnings : list of str
         Problems worth knowing (radius not positive everywhere, GCV at a search bound, ...).
+    weighting : str
+        ``"samples"`` or ``"directions"`` (see the module docstring).
+    samples : int
+        Number of contact points behind the fit (``count`` with ``weighting="samples"``).
     """
 
     coefficients: np.ndarray
@@ -342,6 +363,8 @@ class FitResult:
     gcv_score: float
     warnings: list = field(default_factory=list)
     positive: bool = True
+    weighting: str = "samples"
+    samples: int = 0
     _cache: dict = field(default_factory=dict, repr=False)
 
     def _basis(self, azimuth, elevation) -> np.ndarray:
@@ -420,9 +443,10 @@ class FitResult:
 class OnlineSphericalHarmonicFit:
     """Accumulate contact points and fit the radial surface, in constant memory.
 
-    Keeps ``G = X^T X`` (n_coef, n_coef), ``b = X^T y`` (n_coef,), ``y^T y``, ``k``, a boolean
-    coverage mask over the :data:`COVERAGE_DIRECTIONS` Fibonacci directions and a fixed buffer
-    of :data:`BUFFER_SIZE` samples: about ``8 n_coef**2 + 8 kB`` bytes whatever the number of
+    Keeps ``G = X^T X`` (n_coef, n_coef), ``b = X^T y`` (n_coef,), ``y^T y``, ``k``, the
+    number and the sum of the samples in each of the :data:`COVERAGE_DIRECTIONS` Fibonacci
+    cells (coverage, and ``weighting="directions"``) and a fixed buffer of
+    :data:`BUFFER_SIZE` samples: about ``8 n_coef**2 + 70 kB`` bytes whatever the number of
     samples. A single-point :meth:`add` only validates and buffers the point; a full buffer is
     flushed as one block (harmonics of 256 points by the vectorised recursion, a few
     rank-26 matrix products, one table look-up per sample), so the cost per sample is a
@@ -454,7 +478,9 @@ class OnlineSphericalHarmonicFit:
         self._n_buffered = 0
         self._coverage_angle = coverage_angle(self.degree)
         self._cos_coverage = math.cos(self._coverage_angle)
-        self._occupied = np.zeros(COVERAGE_DIRECTIONS, dtype=bool)
+        # Per coverage cell: the number of samples and their sum (x, y, z), one array so that
+        # a copy (Drake clones the reconstructor's state at every update) is one memcpy.
+        self._cells = np.zeros((COVERAGE_DIRECTIONS, 4))
 
     # -- accumulation ---------------------------------------------------------------------
     def add(self, points_O) -> None:
@@ -511,7 +537,8 @@ class OnlineSphericalHarmonicFit:
         self._b += X.T @ rho
         self._yy += float(rho @ rho)
         self._k += len(p)
-        self._occupied[_nearest_direction(d)] = True
+        cells = _nearest_direction(d)
+        np.add.at(self._cells, cells, np.column_stack([np.ones(len(p)), p]))
 
     # -- queries ----------------------------------------------------------------------------
     @property
@@ -522,12 +549,12 @@ class OnlineSphericalHarmonicFit:
     def coverage(self) -> float:
         """Covered fraction of the Fibonacci directions (see the module docstring)."""
         self._flush()
-        return _coverage_from_cells(self._occupied, self._cos_coverage)
+        return _coverage_from_cells(self._cells[:, 0] > 0, self._cos_coverage)
 
     @property
     def nbytes(self) -> int:
         """int: bytes held in the object's arrays (independent of the number of samples)."""
-        return sum(a.nbytes for a in (self._G, self._b, self._buffer, self._occupied,
+        return sum(a.nbytes for a in (self._G, self._b, self._buffer, self._cells,
                                       self._penalty))
 
     def __deepcopy__(self, memo):
@@ -536,7 +563,7 @@ class OnlineSphericalHarmonicFit:
         is shared)."""
         other = object.__new__(type(self))
         other.__dict__.update(self.__dict__)
-        for name in ("_G", "_b", "_buffer", "_occupied"):
+        for name in ("_G", "_b", "_buffer", "_cells"):
             setattr(other, name, getattr(self, name).copy())
         return other
 
@@ -545,10 +572,11 @@ class OnlineSphericalHarmonicFit:
         self._G[:] = 0.0
         self._b[:] = 0.0
         self._yy, self._k, self._n_buffered = 0.0, 0, 0
-        self._occupied[:] = False
+        self._cells[:] = 0.0
 
     # -- solving ----------------------------------------------------------------------------
-    def solve(self, regularization, *, min_coverage: float = MIN_COVERAGE) -> FitResult:
+    def solve(self, regularization, *, min_coverage: float = MIN_COVERAGE,
+              weighting: str = "samples") -> FitResult:
         """Fit the surface to the samples so far.
 
         Parameters
@@ -558,6 +586,9 @@ class OnlineSphericalHarmonicFit:
             cross-validation.
         min_coverage : float, optional
             Smallest acceptable covered fraction (default :data:`MIN_COVERAGE`).
+        weighting : {"samples", "directions"}, optional
+            Every sample counted once, or every sampled direction (coverage cell) once,
+            through the mean of its samples (see the module docstring).
 
         Returns
         -------
@@ -566,17 +597,26 @@ class OnlineSphericalHarmonicFit:
         Raises
         ------
         ReconstructionError
-            Fewer samples than coefficients, coverage below ``min_coverage``, a bad
-            ``regularization``, or normal equations too ill-conditioned to solve (``lambda = 0``
-            with samples that do not determine every coefficient).
+            Fewer samples (or, weighting directions, sampled cells) than coefficients, coverage
+            below ``min_coverage``, a bad ``regularization`` or ``weighting``, or normal
+            equations too ill-conditioned to solve (``lambda = 0`` with samples that do not
+            determine every coefficient).
         """
         lam = _check_regularization(regularization)
+        if weighting not in WEIGHTINGS:
+            raise ReconstructionError(
+                f"weighting must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}")
         self._flush()
-        k, n = self._k, self.n_coef
+        n = self.n_coef
         coverage = self.coverage()
+        if weighting == "samples":
+            k, G, b, yy, unit = self._k, self._G, self._b, self._yy, "samples"
+        else:
+            k, G, b, yy = self._cell_moments()
+            unit = f"sampled directions (coverage cells, from {self._k} samples)"
         if k < n:
             raise ReconstructionError(
-                f"too few samples for degree {self.degree}: k = {k} samples for "
+                f"too few samples for degree {self.degree}: k = {k} {unit} for "
                 f"n_coef = {n} coefficients (coverage {coverage:.3f} of the sphere of "
                 f"directions); add samples or lower the degree")
         if coverage < min_coverage:
@@ -585,8 +625,8 @@ class OnlineSphericalHarmonicFit:
                 f"of directions has a sample within {math.degrees(self._coverage_angle):.1f} "
                 f"deg, below the minimum {min_coverage:.3f} (k = {k} samples); roll the "
                 "object over the unexplored side or lower the degree")
-        G = 0.5 * (self._G + self._G.T)
-        b, yy, dvec = self._b, self._yy, self._penalty
+        G = 0.5 * (G + G.T)
+        dvec = self._penalty
         warnings: list[str] = []
         if lam == "gcv":
             lam, gcv_warnings = _gcv_lambda(G, b, yy, k, dvec)
@@ -638,7 +678,18 @@ class OnlineSphericalHarmonicFit:
             smoothness_order=self.smoothness_order, count=k,
             residual_rms=math.sqrt(rss / k), sigma2=float(sigma2), effective_dof=trace_A,
             covariance=covariance, coverage=coverage, coverage_angle=self._coverage_angle,
-            gcv_score=float(gcv), warnings=warnings, positive=positive)
+            gcv_score=float(gcv), warnings=warnings, positive=positive, weighting=weighting,
+            samples=self._k)
+
+    def _cell_moments(self):
+        """``k, G, b, y^T y`` of the occupied cells' mean points."""
+        occupied = self._cells[:, 0] > 0
+        means = self._cells[occupied, 1:] / self._cells[occupied, :1]
+        if not len(means):
+            return 0, np.zeros_like(self._G), np.zeros_like(self._b), 0.0
+        rho = np.sqrt(np.einsum("ij,ij->i", means, means))
+        X = solid_harmonics(self.degree, means / rho[:, None])
+        return len(means), X.T @ X, X.T @ rho, float(rho @ rho)
 
     def __repr__(self) -> str:
         return (f"OnlineSphericalHarmonicFit(degree={self.degree}, "
@@ -696,7 +747,8 @@ def _gcv_lambda(G, b, yy, k, dvec):
 
 
 def fit_spherical_harmonics(points_O, degree, regularization, smoothness_order=1, *,
-                            min_coverage: float = MIN_COVERAGE) -> FitResult:
+                            min_coverage: float = MIN_COVERAGE,
+                            weighting: str = "samples") -> FitResult:
     """Fit ``rho(u, v) = sum f_lm Y_lm(u, v)`` to contact points by regularised least squares.
 
     Minimises ``(1/k) sum_i (rho_i - X_i f)**2 + lambda f^T D f``, ``D = diag((l(l+1))**p)``
@@ -716,6 +768,9 @@ def fit_spherical_harmonics(points_O, degree, regularization, smoothness_order=1
         ``p``: 1 penalises the gradient energy, 2 the Laplacian energy.
     min_coverage : float, optional
         Smallest acceptable covered fraction of the sphere of directions.
+    weighting : {"samples", "directions"}, optional
+        ``"samples"`` (the default) is the fit above; ``"directions"`` fits the mean point of
+        each sampled coverage cell instead (see the module docstring).
 
     Returns
     -------
@@ -731,4 +786,4 @@ def fit_spherical_harmonics(points_O, degree, regularization, smoothness_order=1
     """
     fit = OnlineSphericalHarmonicFit(degree, smoothness_order)
     fit.add(_check_points(points_O))
-    return fit.solve(regularization, min_coverage=min_coverage)
+    return fit.solve(regularization, min_coverage=min_coverage, weighting=weighting)

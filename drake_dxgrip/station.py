@@ -56,6 +56,7 @@ from drake_dxgrip.gripper import (
     jaw_positions,
 )
 from drake_dxgrip.objects import ObjectModelError, add_object, parse_object_spec
+from drake_dxgrip.reconstruction import WEIGHTINGS
 from drake_dxgrip.resources import models_path
 from drake_dxgrip.sensors import ForceTorqueSensor, IntrinsicTactileSensor
 
@@ -113,6 +114,9 @@ class ExplorationSpec:
     degree: int = 9
     regularization: str = "gcv"
     smoothness_order: int = 1
+    # "samples" (every sample counted once, the paper's eq. 9) or "directions" (every sampled
+    # coverage cell once, through its mean point): see drake_dxgrip.reconstruction.
+    weighting: str = "samples"
     # The figure-eight gait (drake_dxgrip.explorer.ExplorationController): contact speed on
     # the pad (m/s), largest excursion from a pad's centre (m), figure-eights per sweep.
     speed: float = 0.05
@@ -240,6 +244,9 @@ def _validate(s: StationScenario):
         parse_regularization(e.regularization)
     except DxGripError as exc:
         raise ScenarioError(f"scenario field 'exploration.regularization': {exc}") from exc
+    if e.weighting not in WEIGHTINGS:
+        raise ScenarioError(f"scenario field 'exploration.weighting' must be one of "
+                            f"{', '.join(WEIGHTINGS)}, got {e.weighting!r}")
     if not (e.speed > 0 and e.sweep_radius > 0 and e.loops_per_sweep >= 1
             and e.start_time >= 0 and e.degree >= 0 and e.turn_rate > 0
             and e.turn_acceleration > 0):

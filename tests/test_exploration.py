@@ -339,7 +339,8 @@ def test_dxgrip_explore_reports_too_little_coverage_and_keeps_the_samples(tmp_pa
 
     rc = main(["explore", "--object", "sphere:0.025", "--duration", "1.5", "--json", "--quiet",
                "--scenario-text",
-               "{grasp: {initial_separation: 0.0505}, exploration: {degree: 12}}",
+               "{grasp: {initial_separation: 0.0505}, "
+               "exploration: {degree: 12, weighting: samples}}",
                "--out", str(tmp_path / "r.npz")])
     captured = capsys.readouterr()
     summary = json.loads(captured.out)

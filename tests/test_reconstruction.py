@@ -16,6 +16,7 @@ from drake_dxgrip.reconstruction import (
     OnlineSphericalHarmonicFit,
     ReconstructionError,
     coverage_angle,
+    fibonacci_directions,
     fit_spherical_harmonics,
 )
 
@@ -167,6 +168,64 @@ def test_online_equals_batch(noisy_ellipsoid):
         np.testing.assert_allclose(a.covariance, b.covariance, rtol=1e-8, atol=1e-20)
         assert a.coverage == b.coverage == online.coverage()
         assert a.sigma2 == pytest.approx(b.sigma2, rel=1e-8)
+
+
+def test_direction_weighting_ignores_how_often_a_direction_was_sampled(noisy_ellipsoid):
+    """Rolling lingers: here a quarter of the samples (those with z > 0.5) are taken 40 times
+    over.  Weighting samples, the fit leans towards the lingered-on region (76 um); weighting
+    directions, only the few cells the z = 0.5 boundary splits change their means (3 um)."""
+    ellipsoid, points = noisy_ellipsoid
+    lingered = points[points[:, 2] / np.linalg.norm(points, axis=1) > 0.5]
+    assert 300 < len(lingered) < 700
+    repeated = np.concatenate([points] + [lingered] * 40)
+    even = fit_spherical_harmonics(points, 8, 1e-6, weighting="directions")
+    uneven = fit_spherical_harmonics(repeated, 8, 1e-6, weighting="directions")
+    assert uneven.count == even.count < len(points)  # occupied cells
+    assert (uneven.samples, even.samples) == (len(repeated), len(points))
+    assert uneven.weighting == "directions"
+    plain = fit_spherical_harmonics(points, 8, 1e-6)
+    leaned = fit_spherical_harmonics(repeated, 8, 1e-6)
+    moved_plain = np.max(np.abs(leaned.coefficients - plain.coefficients))
+    moved_even = np.max(np.abs(uneven.coefficients - even.coefficients))
+    assert moved_plain > 5e-5 and moved_even < 0.1 * moved_plain
+    # On the evenly sampled ellipsoid both weightings are about as good (2000 samples fall in
+    # about 1300 cells).
+    e_plain = relative_error(plain, ellipsoid.radius)
+    e_even = relative_error(even, ellipsoid.radius)
+    assert e_plain < 0.01 and e_even < 0.01 and abs(e_even - e_plain) < 0.3 * e_plain
+
+
+def test_one_sample_per_cell_gives_the_same_fit_either_way():
+    """Points 9 deg apart (a 500-point lattice), each alone in its 4.5 deg coverage cell: the
+    cell means are the points, so weighting directions is the plain fit."""
+    d = fibonacci_directions(500)
+    noise = 1e-4 * np.random.default_rng(2).normal(size=len(d))
+    points = (0.03 + 0.002 * d[:, 0] * d[:, 1] + noise)[:, None] * d
+    a = fit_spherical_harmonics(points, 6, 1e-6)
+    b = fit_spherical_harmonics(points, 6, 1e-6, weighting="directions")
+    assert a.count == b.count == 500
+    np.testing.assert_allclose(b.coefficients, a.coefficients, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(b.covariance, a.covariance, rtol=1e-9, atol=1e-22)
+
+
+def test_direction_weighting_online_equals_batch_and_needs_enough_cells(noisy_ellipsoid):
+    _, points = noisy_ellipsoid
+    online = OnlineSphericalHarmonicFit(8)
+    for p in points[:300]:
+        online.add(p)
+    online.add(points[300:])
+    a = online.solve(1e-6, weighting="directions")
+    b = fit_spherical_harmonics(points, 8, 1e-6, weighting="directions")
+    np.testing.assert_allclose(a.coefficients, b.coefficients, rtol=0, atol=1e-12)
+    # Thousands of samples in a handful of directions are a handful of samples.
+    few = np.repeat(points[:20], 100, axis=0)
+    crowded = OnlineSphericalHarmonicFit(4)
+    crowded.add(few)
+    with pytest.raises(ReconstructionError, match=r"k = \d+ sampled directions .*2000 samples"):
+        crowded.solve(1e-6, weighting="directions", min_coverage=0.0)
+    crowded.solve(1e-6, min_coverage=0.0)  # 2000 samples are enough for 25 coefficients
+    with pytest.raises(ReconstructionError, match="weighting must be one of samples, directions"):
+        online.solve(1e-6, weighting="cells")
 
 
 def test_online_memory_is_constant():

@@ -106,6 +106,9 @@ explore:
     # not (bench_exploration.py, and the sweep in the issue's notes).
     degree: 4
     regularization: "1e-6"
+    # Every sampled direction counts once: rolling samples some directions far more densely
+    # than others (where the sweeps turn and cross), and those would otherwise dominate.
+    weighting: directions
     speed: 0.04
     sweep_radius: 0.017
 
@@ -119,18 +122,20 @@ explore_tactile:
   grasp: {initial_separation: 0.0445, grasp_force: 5.0, admittance: 0.02}
   ft_sensor: {noise_std_force: 0.2, noise_std_torque: 0.002, seed: 0}
   duration_s: 20.0
-  exploration: {contacts: tactile, degree: 4, regularization: "1e-6", speed: 0.04,
-                sweep_radius: 0.017}
+  exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
+                speed: 0.04, sweep_radius: 0.017}
 
 # The paper's Fig. 16 object (a hemisphere on a 45 deg cone) explored like the ellipsoid.  Its
-# reconstruction misses issue 5's targets (about 10-12 % rms radial error after 20 s): see
-# benchmarks/bench_exploration.py and the issue's notes (kinks the object pivots about, and a
-# conical side with no curvature, hence no holonomy, leave half its directions unexplored).
+# reconstruction misses issue 5's targets (8.5-10 % rms radial error after 20 s): see
+# benchmarks/bench_exploration.py and drake_dxgrip/explorer.py (lying on a generator it can
+# only precess, within the jaws' reach; its conical side has no curvature, hence no holonomy;
+# on its apex the soft-finger model fails and the pose estimate drifts), which leave about half
+# its azimuths unexplored.
 explore_cone:
   object: cone_sphere
   object_rpy_deg: [90, 0, 0]
   flange_rpy_deg: [0, 0, 0]
   grasp: {initial_separation: 0.0505, grasp_force: 5.0, admittance: 0.02}
   duration_s: 20.0
-  exploration: {contacts: contact_results, degree: 4, regularization: "1e-6", speed: 0.04,
-                sweep_radius: 0.017}
+  exploration: {contacts: contact_results, degree: 4, regularization: "1e-6",
+                weighting: directions, speed: 0.04, sweep_radius: 0.017}
