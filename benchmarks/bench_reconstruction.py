@@ -4,8 +4,10 @@ Run:  python benchmarks/bench_reconstruction.py [--repeats N] [--samples K] [--p
 
 Prints, every figure measured in this run:
 
-1. Online update cost per sample at degree 9 (100 coefficients): single-point ``add`` and
-   batched ``add((n, 3))``; the solve at a fixed lambda and with GCV. Medians over repeats.
+1. Online update cost per sample at degree 9 (100 coefficients; issue 5's target: at most
+   20 us): single-point ``add`` and batched ``add((n, 3))``; the solve at a fixed lambda
+   (weighting samples and directions) and with GCV; a deep copy (what Drake pays to clone the
+   reconstructor's state at every update). Medians over repeats.
 2. A sweep over degree (3 .. 11) and lambda (1e-6 .. 1) plus GCV, on a noisy ellipsoid
    (0.04, 0.03, 0.025) m and on the paper's Fig. 16 cone-with-sphere (a crease and an apex:
    not band-limited), ``K`` seeded random contact points with 0.2 mm noise per coordinate.
@@ -20,6 +22,7 @@ the truth and the under-regularised, GCV and over-regularised fits as radius map
 from __future__ import annotations
 
 import argparse
+import copy
 import statistics
 import time
 
@@ -97,13 +100,17 @@ def timing_table(repeats):
         ("add(points), (10240, 3) at once", median_time(batched, repeats) / len(points) * 1e6,
          "us/sample"),
         ("solve(1e-4)", median_time(lambda: fit.solve(1e-4), repeats) * 1e3, "ms"),
+        ("solve(1e-4, weighting='directions')",
+         median_time(lambda: fit.solve(1e-4, weighting="directions"), repeats) * 1e3, "ms"),
         ("solve('gcv')", median_time(lambda: fit.solve("gcv"), repeats) * 1e3, "ms"),
         ("coverage()", median_time(fit.coverage, repeats) * 1e3, "ms"),
+        # Drake clones the reconstructor's abstract state, this object, at every update.
+        ("copy.deepcopy(fit)", median_time(lambda: copy.deepcopy(fit), repeats) * 1e6, "us"),
     ]
     print(f"\nOnline reconstruction, degree 9 (100 coefficients), median of {repeats} repeats")
-    print(f"{'operation':<36} {'time':>10}")
+    print(f"{'operation':<38} {'time':>10}")
     for name, value, unit in rows:
-        print(f"{name:<36} {value:>7.2f} {unit}")
+        print(f"{name:<38} {value:>7.2f} {unit}")
 
 
 def sweep(k):

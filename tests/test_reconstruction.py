@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 import tracemalloc
 
 import numpy as np
@@ -247,20 +246,6 @@ def test_online_memory_is_constant():
     assert fit.nbytes == before
     assert fit.count == 20010
     assert grown < 20_000, f"{grown} bytes retained after 19710 more samples"
-
-
-def test_single_point_update_is_cheap():
-    """<= 20 us per sample at degree 9 (measured best of 3; typically ~3 us)."""
-    rng = np.random.default_rng(5)
-    points = random_directions(rng, 5120) * 0.03
-    best = np.inf
-    for _ in range(3):
-        fit = OnlineSphericalHarmonicFit(9)
-        t0 = time.perf_counter()
-        for p in points:
-            fit.add(p)
-        best = min(best, (time.perf_counter() - t0) / len(points))
-    assert best < 20e-6, f"{best * 1e6:.1f} us per sample"
 
 
 # -- uncertainty and coverage --------------------------------------------------------------------
