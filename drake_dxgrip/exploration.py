@@ -37,8 +37,8 @@ from drake_dxgrip.errors import ExplorationError, ReconstructionError
 from drake_dxgrip.explorer import ExplorationController  # noqa: F401 - re-exported
 from drake_dxgrip.gripper import SIDES, dxgrip_geometry
 from drake_dxgrip.reconstruction import (  # noqa: F401 - fibonacci_directions re-exported
-    WEIGHTINGS,
     OnlineSphericalHarmonicFit,
+    check_weighting,
     fibonacci_directions,
 )
 from drake_dxgrip.station import MakeDxGripStation, TaskSpec
@@ -276,10 +276,7 @@ class ShapeReconstructor(LeafSystem):
         self._estimate = self.DeclareDiscreteState(x0)
         self._covered = self.DeclareDiscreteState(len(self._directions))
         self._regularization = regularization
-        if weighting not in WEIGHTINGS:
-            raise ExplorationError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got "
-                                   f"{weighting!r}")
-        self._weighting = weighting
+        self._weighting = check_weighting(weighting)
         self._fit = None
         if degree is not None:
             fit = OnlineSphericalHarmonicFit(degree, smoothness_order)

@@ -112,6 +112,7 @@ __all__ = [
     "FitResult",
     "OnlineSphericalHarmonicFit",
     "ReconstructionError",
+    "check_weighting",
     "coverage_angle",
     "fibonacci_directions",
     "fit_spherical_harmonics",
@@ -180,6 +181,14 @@ def _check_regularization(regularization):
         raise ReconstructionError(
             f"regularization lambda must be finite and >= 0, got {lam!r}")
     return lam
+
+
+def check_weighting(weighting) -> str:
+    """``weighting`` if it is one of :data:`WEIGHTINGS`, else a :class:`ReconstructionError`."""
+    if weighting not in WEIGHTINGS:
+        raise ReconstructionError(
+            f"weighting must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}")
+    return weighting
 
 
 def _check_points(points_O) -> np.ndarray:
@@ -603,9 +612,7 @@ class OnlineSphericalHarmonicFit:
             determine every coefficient).
         """
         lam = _check_regularization(regularization)
-        if weighting not in WEIGHTINGS:
-            raise ReconstructionError(
-                f"weighting must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}")
+        check_weighting(weighting)
         self._flush()
         n = self.n_coef
         coverage = self.coverage()

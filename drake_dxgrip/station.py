@@ -56,7 +56,7 @@ from drake_dxgrip.gripper import (
     jaw_positions,
 )
 from drake_dxgrip.objects import ObjectModelError, add_object, parse_object_spec
-from drake_dxgrip.reconstruction import WEIGHTINGS
+from drake_dxgrip.reconstruction import check_weighting
 from drake_dxgrip.resources import models_path
 from drake_dxgrip.sensors import ForceTorqueSensor, IntrinsicTactileSensor
 
@@ -244,9 +244,10 @@ def _validate(s: StationScenario):
         parse_regularization(e.regularization)
     except DxGripError as exc:
         raise ScenarioError(f"scenario field 'exploration.regularization': {exc}") from exc
-    if e.weighting not in WEIGHTINGS:
-        raise ScenarioError(f"scenario field 'exploration.weighting' must be one of "
-                            f"{', '.join(WEIGHTINGS)}, got {e.weighting!r}")
+    try:
+        check_weighting(e.weighting)
+    except DxGripError as exc:
+        raise ScenarioError(f"scenario field 'exploration.weighting': {exc}") from exc
     if not (e.speed > 0 and e.sweep_radius > 0 and e.loops_per_sweep >= 1
             and e.start_time >= 0 and e.degree >= 0 and e.turn_rate > 0
             and e.turn_acceleration > 0):

@@ -375,6 +375,11 @@ def test_dxgrip_explore_rejects_bad_exploration_settings(capsys):
                "--duration", "1.0", "--quiet"])
     assert rc == 2
     assert "exploration.regularization" in capsys.readouterr().err
+    rc = main(["explore", "--scenario-text", "{exploration: {weighting: cells}}",
+               "--duration", "1.0", "--quiet"])
+    assert rc == 2
+    assert "'exploration.weighting': weighting must be one of samples, directions, got 'cells'" \
+        in capsys.readouterr().err
 
 
 @pytest.mark.slow
