@@ -1,6 +1,6 @@
 """Exploration by rolling in the simulated DxGrip-II and shape reconstruction (issue 5 targets).
 
-Runs ``dxgrip explore``'s :func:`~drake_dxgrip.explore.run_exploration` for the named scenarios
+Runs ``dxgrip explore``'s :func:`~drake_dxgrip.runs.run_exploration` for the named scenarios
 ``explore`` (exact contact results) and ``explore_tactile`` (intrinsic tactile sensing, 1 % of
 full scale noise) on the ellipsoid (0.03, 0.025, 0.022) and on the paper's Fig. 16 cone with
 sphere, 20 s of simulated exploration each (one process per run, side by side), and prints a
@@ -32,18 +32,15 @@ DEGREES = (2, 4, 6, 8)
 
 def _run(job):
     label, name, text, duration = job
-    from drake_dxgrip.explore import (
-        evaluate_reconstruction,
-        parse_regularization,
-        run_exploration,
-    )
-    from drake_dxgrip.reconstruction import fit_spherical_harmonics
-    from drake_dxgrip.station import load_named_station_scenario
+    from drake_dxgrip.reconstruction import check_regularization, fit_spherical_harmonics
+    from drake_dxgrip.reconstruction.evaluation import evaluate_reconstruction
+    from drake_dxgrip.runs import run_exploration
+    from drake_dxgrip.scenario import load_named_station_scenario
 
     scenario = load_named_station_scenario(name, text=text)
     result = run_exploration(scenario, duration=duration)
     e = scenario.exploration
-    regularization = parse_regularization(e.regularization)
+    regularization = check_regularization(e.regularization)
     sweep = {}
     for degree in DEGREES:
         try:

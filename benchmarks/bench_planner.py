@@ -29,12 +29,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from drake_dxgrip.planners.rolling_planner import PlannerSettings, plan_rolling  # noqa: E402
+from drake_dxgrip.planners.sampling import rotation_angle  # noqa: E402
+from drake_dxgrip.planners.scenario import load_scenario  # noqa: E402
 from ompl_control_peer import solve_with_ompl_control  # noqa: E402
 
 from drake_dxgrip.rolling import resting_pose, roll_on_plane, state_from_pose  # noqa: E402
-from planners.rolling_planner import PlannerSettings, plan_rolling  # noqa: E402
-from planners.sampling import rotation_angle  # noqa: E402
-from planners.scenario import load_scenario  # noqa: E402
 
 SCENARIO = ROOT / "models" / "scenarios" / "paper_corridor.yaml"
 TOLERANCES = {"1 %": (0.01, np.radians(3.6)), "0.1 %": (0.001, np.radians(0.36))}

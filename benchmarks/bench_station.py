@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import argparse
 
-from drake_dxgrip.station import load_named_station_scenario, measure_roll
+from drake_dxgrip.runs import measure_roll
+from drake_dxgrip.scenario import load_named_station_scenario
 
 CONFIGS = [
     ("default: rigid, 6 mm, 3 ms", ""),

@@ -36,12 +36,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
-
-from drake_dxgrip.errors import PlanningError, RollingError
-from drake_dxgrip.geometry import Sphere
-from drake_dxgrip.rolling import resting_pose, roll_from_state, roll_on_plane, state_from_pose
-from planners.sampling import (
+from drake_dxgrip.planners.sampling import (
     configuration_from_state,
     make_configuration_space,
     ompl_log_captured,
@@ -49,6 +44,11 @@ from planners.sampling import (
     seed_ompl,
     set_state_configuration,
 )
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from drake_dxgrip.errors import PlanningError, RollingError
+from drake_dxgrip.geometry import Sphere
+from drake_dxgrip.rolling import resting_pose, roll_from_state, roll_on_plane, state_from_pose
 
 PLANNERS = ("RRT", "EST", "KPIECE1")
 

@@ -63,9 +63,9 @@ class _Progress:
 def _plan(args) -> int:
     import numpy as np
 
+    from drake_dxgrip.planners.rolling_planner import PlannerSettings, plan_rolling
+    from drake_dxgrip.planners.scenario import load_scenario
     from drake_dxgrip.rolling import roll_on_plane
-    from planners.rolling_planner import PlannerSettings, plan_rolling
-    from planners.scenario import load_scenario
 
     path = args.scenario
     if path and not Path(path).exists() and not path.endswith((".yaml", ".yml")):
@@ -122,7 +122,7 @@ def _plan(args) -> int:
 def _station_scenario(args, default_name):
     """The station scenario of a file or a name, with --object, --duration and
     --scenario-text merged over it."""
-    from drake_dxgrip.station import load_named_station_scenario, load_station_scenario
+    from drake_dxgrip.scenario import load_named_station_scenario, load_station_scenario
 
     extra = []
     if args.object:
@@ -149,12 +149,8 @@ def _meshcat(args):
 
 
 def _explore(args) -> int:
-    from drake_dxgrip.explore import (
-        reconstruction_mesh,
-        run_exploration,
-        save_reconstruction,
-        show_reconstruction,
-    )
+    from drake_dxgrip.reconstruction.evaluation import reconstruction_mesh
+    from drake_dxgrip.runs import run_exploration, save_reconstruction, show_reconstruction
 
     scenario = _station_scenario(args, "explore")
     meshcat = _meshcat(args)
@@ -200,63 +196,41 @@ def _explore(args) -> int:
 
 
 def _simulate(args) -> int:
-    import time
-
-    import numpy as np
-    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-
-    from drake_dxgrip.station import MakeDxGripStation, station_plant
+    from drake_dxgrip.runs import simulate
 
     scenario = _station_scenario(args, "Defaults")
     meshcat = _meshcat(args)
-    diagram = MakeDxGripStation(scenario, meshcat)
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(scenario.simulator_config, simulator)
-    context = simulator.get_mutable_context()
-    plant = station_plant(diagram)
-    plant_context = plant.GetMyContextFromRoot(context)
-    def poses():
-        return {b: plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName(b))
-                .GetAsMatrix4().tolist() for b in ("object", "upper_pad", "lower_pad")}
-
-    initial = poses()
-    if meshcat is not None and args.html:
-        meshcat.StartRecording()
     progress = _Progress(enabled=not args.quiet)
-    wall0 = time.perf_counter()
-    steps = max(1, int(np.ceil(scenario.duration_s / 0.05)))
-    lost_at = None
-    for k in range(1, steps + 1):
-        simulator.AdvanceTo(min(scenario.duration_s, k * 0.05))
-        if lost_at is None and diagram.GetOutputPort("grasp.grasp_lost").Eval(context)[0]:
-            lost_at = context.get_time()
-        progress(k, steps, f"t = {context.get_time():.2f} s")
-    wall = time.perf_counter() - wall0
-    progress.close()
+    steps = 100
+    try:
+        result = simulate(scenario, meshcat, record=bool(args.html), progress=lambda t, total:
+                          progress(int(round(steps * t / total)), steps, f"t = {t:.2f} s"))
+    finally:
+        progress.close()
     if meshcat is not None and args.html:
-        meshcat.StopRecording()
-        meshcat.PublishRecording()
         with open(args.html, "w") as f:
             f.write(meshcat.StaticHtml())
     summary = {
         "scenario": args.scenario_file or args.scenario or "Defaults",
         "object": scenario.object,
-        "sim_time_s": context.get_time(),
-        "wall_time_s": wall,
-        "realtime_rate": context.get_time() / wall if wall > 0 else None,
-        "grasp_mode": float(diagram.GetOutputPort("grasp.mode").Eval(context)[0]),
-        "grasp_lost_at_s": lost_at,
-        "grasp_force_n": float(
-            diagram.GetOutputPort("lower_tactile.normal_force").Eval(context)[0]),
-        "poses": {k: {"initial": initial[k], "final": v} for k, v in poses().items()},
+        "sim_time_s": result.sim_time,
+        "wall_time_s": result.wall_time,
+        "realtime_rate": result.realtime_rate,
+        "grasp_mode": result.grasp_mode,
+        "grasp_lost_at_s": result.grasp_lost_at,
+        "grasp_force_n": result.grasp_force,
+        "poses": {k: {"initial": result.initial_poses[k].GetAsMatrix4().tolist(),
+                      "final": v.GetAsMatrix4().tolist()}
+                  for k, v in result.final_poses.items()},
         "html": args.html,
     }
     if args.json:
         print(json.dumps(summary, indent=1))
     else:
-        print(f"simulated {summary['sim_time_s']:.2f} s in {wall:.2f} s "
-              f"({summary['realtime_rate']:.2f}x real time); grasp force "
-              f"{summary['grasp_force_n']:.2f} N"
+        lost_at = result.grasp_lost_at
+        print(f"simulated {result.sim_time:.2f} s in {result.wall_time:.2f} s "
+              f"({result.realtime_rate:.2f}x real time); grasp force "
+              f"{result.grasp_force:.2f} N"
               + (f"; GRASP LOST at {lost_at:.3f} s" if lost_at is not None else "")
               + (f"; wrote {args.html}" if args.html else ""))
     return 0

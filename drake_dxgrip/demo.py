@@ -136,10 +136,10 @@ def run_demo(plot_path: str | None = "dxgrip_demo.png", seed: int = 0,
 
 def _plan_corridor() -> dict:
     """Plan the paper's corridor problem, then roll the plan to measure its real end."""
+    from drake_dxgrip.planners.rolling_planner import plan_rolling
+    from drake_dxgrip.planners.sampling import rotation_angle
+    from drake_dxgrip.planners.scenario import load_scenario
     from drake_dxgrip.resources import models_path
-    from planners.rolling_planner import plan_rolling
-    from planners.sampling import rotation_angle
-    from planners.scenario import load_scenario
 
     scenario = load_scenario(models_path("scenarios", "paper_corridor.yaml"))
     surface = scenario.make_surface()
@@ -163,7 +163,8 @@ def _plan_corridor() -> dict:
 
 def _roll_in_station() -> dict:
     """Simulate the station's roll_sphere scenario and compare with the kinematics."""
-    from drake_dxgrip.station import load_named_station_scenario, measure_roll
+    from drake_dxgrip.runs import measure_roll
+    from drake_dxgrip.scenario import load_named_station_scenario
 
     m = measure_roll(load_named_station_scenario("roll_sphere"))
     return dict(station_realtime_rate=m["realtime_rate"], station_roll_rad=m["rotation_rad"],

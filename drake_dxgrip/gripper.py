@@ -1,7 +1,7 @@
 """The DxGrip-II gripper (paper §V, MATH.md §4) in a MultibodyPlant, and its jaw kinematics.
 
 The model is ``models/dxgrip2.sdf`` (``package://drake_dxgrip/dxgrip2.sdf``). Each jaw hangs from
-its crank by a pin joint; SDFormat describes trees only, so :func:`add_dxgrip` closes each twin
+its crank by a pin joint; SDFormat describes trees only, so :func:`AddDxGrip` closes each twin
 four-bar (parallelogram) loop with a coupler constraint ``q_jaw = -q_crank``, which keeps the jaw
 parallel to the flange. Coupler constraints need a discrete plant with the SAP solver
 (``MultibodyPlantConfig(time_step=..., discrete_contact_approximation="sap")``; ``"lagged"`` and
@@ -48,8 +48,8 @@ __all__ = [
     "SIDES",
     "DxGripGeometry",
     "GripperError",
-    "add_dxgrip",
-    "complete_dxgrip",
+    "AddDxGrip",
+    "CompleteDxGrip",
     "crank_angles_for",
     "desired_state",
     "dxgrip_geometry",
@@ -72,7 +72,7 @@ ACTUATOR_NAMES = ("upper_crank_motor", "lower_crank_motor", "upper_pad_motor", "
 """The gripper's actuators, in the order of its actuation and desired-state vectors."""
 
 DEFAULT_SEPARATION = 0.060
-"""Pad separation (m) of the default configuration that :func:`add_dxgrip` sets: open, no
+"""Pad separation (m) of the default configuration that :func:`AddDxGrip` sets: open, no
 offset, clear of a 50 mm object."""
 
 _MOTOR_JOINTS = {
@@ -143,7 +143,7 @@ class DxGripGeometry:
 # --------------------------------------------------------------------------- model in a plant
 
 
-def add_dxgrip(
+def AddDxGrip(
     plant: MultibodyPlant,
     parser: Parser | None = None,
     X_WF: RigidTransform | None = None,
@@ -152,7 +152,7 @@ def add_dxgrip(
 
     Registers the package ``drake_dxgrip`` (``models_root()``) with the parser's package map if
     it is not there yet, loads ``package://drake_dxgrip/dxgrip2.sdf``, welds the ``flange``
-    frame, and calls :func:`complete_dxgrip` (coupler constraints closing the parallelograms,
+    frame, and calls :func:`CompleteDxGrip` (coupler constraints closing the parallelograms,
     actuator names, default configuration).
 
     Parameters
@@ -182,7 +182,7 @@ def add_dxgrip(
     if parser is None:
         parser = Parser(plant)
     elif parser.plant() is not plant:
-        raise GripperError("the parser given to add_dxgrip belongs to another plant; pass a "
+        raise GripperError("the parser given to AddDxGrip belongs to another plant; pass a "
                            "Parser(plant) of the plant the gripper goes into")
     package_map = parser.package_map()
     if not package_map.Contains(PACKAGE_NAME):
@@ -190,14 +190,14 @@ def add_dxgrip(
     (model_instance,) = parser.AddModelsFromUrl(MODEL_URL)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("flange", model_instance),
                      RigidTransform() if X_WF is None else X_WF)
-    complete_dxgrip(plant, model_instance)
+    CompleteDxGrip(plant, model_instance)
     return model_instance
 
 
-def complete_dxgrip(plant: MultibodyPlant, model_instance: ModelInstanceIndex) -> dict:
+def CompleteDxGrip(plant: MultibodyPlant, model_instance: ModelInstanceIndex) -> dict:
     """Add to a parsed ``dxgrip2`` model what SDFormat cannot say.
 
-    :func:`add_dxgrip` calls this; call it yourself after loading ``dxgrip2.sdf`` another way
+    :func:`AddDxGrip` calls this; call it yourself after loading ``dxgrip2.sdf`` another way
     (e.g. model directives), before ``Finalize()``. It
 
     - closes each parallelogram with ``plant.AddCouplerConstraint(s_jaw_joint, s_crank_joint,
@@ -223,7 +223,7 @@ def complete_dxgrip(plant: MultibodyPlant, model_instance: ModelInstanceIndex) -
     Raises
     ------
     GripperError
-        If the plant is unsuitable (see :func:`add_dxgrip`) or the model was completed already.
+        If the plant is unsuitable (see :func:`AddDxGrip`) or the model was completed already.
     """
     _require_sap(plant)
     for name in ACTUATOR_NAMES:

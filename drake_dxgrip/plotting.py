@@ -79,7 +79,7 @@ def plot_reconstruction(result, object_spec, path_png):
 
     Parameters
     ----------
-    result : drake_dxgrip.explore.ExplorationResult
+    result : drake_dxgrip.runs.ExplorationResult
         With a fit and ``X_OE``.
     object_spec : str
         The true object (for the error map).
@@ -87,7 +87,7 @@ def plot_reconstruction(result, object_spec, path_png):
     """
     from matplotlib.figure import Figure
 
-    from drake_dxgrip.explore import ray_exit, true_radius
+    from drake_dxgrip.reconstruction.evaluation import ray_exit, true_radius
 
     X_OE = result.X_OE
     p_O = result.points_E @ X_OE.rotation().matrix().T + X_OE.translation()

@@ -36,6 +36,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from drake_dxgrip.errors import GeometryError, RollingError
 from drake_dxgrip.geometry import jets
 from drake_dxgrip.geometry.integrate import integrate_in_charts
+from drake_dxgrip.geometry.rotations import rot2, skew
 from drake_dxgrip.geometry.surfaces import Surface, SurfaceCoordinates
 from drake_dxgrip.geometry.vec import cross, dot
 
@@ -497,8 +498,7 @@ def geodesic_polygon_plane_path(surface: Surface, X_PO, vertices_O) -> PolygonPl
         n = surface.geometry_at(side.points_O[-1]).normal
         theta = float(np.arctan2(n @ cross(t_in, t_out), t_in @ t_out))
         turning.append(theta)
-        c, s = np.cos(-theta), np.sin(-theta)
-        heading = np.array([[c, -s], [s, c]]) @ heading
+        heading = rot2(-theta) @ heading
     return PolygonPlanePath(np.array(path), sides, np.array(turning))
 
 
@@ -509,3 +509,35 @@ def resting_pose(surface: Surface, contact_xy, R_PO) -> RigidTransform:
     p_OC = surface.support_point(R.T @ np.array([0.0, 0.0, -1.0]))
     p_PO = np.array([contact_xy[0], contact_xy[1], 0.0]) - R @ p_OC
     return RigidTransform(RotationMatrix(R), p_PO)
+
+
+def solve_angular_velocity(p_WC1, p_WC2, v_WC1, v_WC2, n_W, w_spin) -> np.ndarray:
+    """The object's angular velocity from two no-slip contacts and the no-spin condition.
+
+    Solves, in least squares, ``w x (c2 - c1) = v2 - v1`` (rank 2) stacked with
+    ``|c2 - c1| (w . n) = |c2 - c1| w_spin`` (the row scaled to the same units, m/s), so that
+    near-degenerate geometries (``n`` perpendicular to ``c2 - c1``) still give a finite,
+    minimum-norm answer.
+
+    Parameters
+    ----------
+    p_WC1, p_WC2 : (3,) float
+        Contact points in the world, metres.
+    v_WC1, v_WC2 : (3,) float
+        The object's material velocities there (the pads' surface velocities), m/s.
+    n_W : (3,) float
+        The soft-finger pad's unit normal.
+    w_spin : float
+        The soft-finger pad's angular velocity about ``n_W``, rad/s.
+
+    Returns
+    -------
+    w_W : (3,) float, rad/s
+    """
+    d = np.asarray(p_WC2, float) - np.asarray(p_WC1, float)
+    scale = max(float(np.linalg.norm(d)), 1e-9)
+    A = np.vstack([-skew(d), scale * np.asarray(n_W, float)[None, :]])
+    b = np.concatenate([np.asarray(v_WC2, float) - np.asarray(v_WC1, float), [scale * w_spin]])
+    w, *_ = np.linalg.lstsq(A, b, rcond=1e-8)
+    return w
+

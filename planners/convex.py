@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 
+from drake_dxgrip.geometry.lattice import fibonacci_directions
+
 _CORNERS = np.array(list(itertools.product((0, 1), repeat=3)), dtype=bool)  # (8, 3)
 _AXES = np.arange(3)
 
@@ -49,21 +51,13 @@ def min_quadratic_over_box(G, M, lower, upper) -> float:
     return float(((Y @ G) * Y).sum(axis=1).min())
 
 
-def _fibonacci_sphere(n: int) -> np.ndarray:
-    i = np.arange(n) + 0.5
-    z = 1.0 - 2.0 * i / n
-    phi = np.pi * (1.0 + 5.0**0.5) * i
-    r = np.sqrt(1.0 - z * z)
-    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
-
-
 def _cube_directions() -> np.ndarray:
     d = np.array([v for v in itertools.product((-1, 0, 1), repeat=3) if any(v)], dtype=float)
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
 #: Starting directions of the signed-distance search: 642 near-uniform and 26 cube directions.
-SEARCH_DIRECTIONS = np.vstack([_fibonacci_sphere(642), _cube_directions()])
+SEARCH_DIRECTIONS = np.vstack([fibonacci_directions(642), _cube_directions()])
 SEARCH_DIRECTIONS.setflags(write=False)
 
 

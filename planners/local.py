@@ -26,12 +26,13 @@ import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
+from drake_dxgrip.planners.loops import Loop, LoopFactory, plane_map
 
 from drake_dxgrip.errors import PlanningError
 from drake_dxgrip.geometry import geodesic_between
+from drake_dxgrip.geometry.rotations import rot2, wrap_angle
 from drake_dxgrip.geometry.surfaces import Surface
 from drake_dxgrip.rolling import RollingState, change_chart
-from planners.loops import Loop, LoopFactory, plane_map, rot, wrap
 
 #: Loop sizes shrink by this factor from one translation lattice to the next.
 LEVEL_RATIO = 0.5
@@ -89,7 +90,7 @@ class LocalPlan:
 
     @property
     def angle_error(self) -> float:
-        return abs(wrap(self.predicted.psi - self.goal.psi))
+        return abs(wrap_angle(self.predicted.psi - self.goal.psi))
 
 
 class _Executor:
@@ -181,7 +182,7 @@ def _translation_quanta(factory: LoopFactory, rho: float, match_tolerance: float
                                                     known=(rho, a.dpsi))
         b_rev = b.reversed()
         effect = a.effect.then(b_rev.effect)
-        loop = Loop(np.vstack([a.segments, b_rev.segments @ rot(-a.dpsi).T]),
+        loop = Loop(np.vstack([a.segments, b_rev.segments @ rot2(-a.dpsi).T]),
                     a.dpsi + b_rev.dpsi, np.vstack([a.vertices_O, b_rev.vertices_O]))
         quanta.append(_Quantum(loop, effect.w))
     return quanta
@@ -236,7 +237,7 @@ def plan_local(
     after_geodesic = RollingState(base.chart, base.u, ex.x, ex.psi)
 
     # Step 2: psi by N quadrilaterals of matched holonomy.
-    need = wrap(goal_b.psi - ex.psi)
+    need = wrap_angle(goal_b.psi - ex.psi)
     h_max = abs(factory.holonomy(0.0, rho_max))
     n_loops = int(np.ceil(abs(need) / h_max - 1e-12)) if abs(need) > 0.25 * angle_tolerance else 0
     loop_sizes = []

@@ -23,24 +23,14 @@ import numpy as np
 
 from drake_dxgrip.errors import GeometryError, PlanningError
 from drake_dxgrip.geometry import geodesic_between, geodesics
+from drake_dxgrip.geometry.rotations import rot2, wrap_angle
 from drake_dxgrip.geometry.surfaces import Surface, SurfaceCoordinates
-
-
-def rot(angle: float) -> np.ndarray:
-    """The 2-D rotation matrix by ``angle`` radians."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s], [s, c]])
 
 
 def plane_map(psi: float) -> np.ndarray:
     """``A(psi)``: object tangent-frame coordinates to plane coordinates (an involution)."""
     c, s = np.cos(psi), np.sin(psi)
     return np.array([[c, s], [s, -c]])
-
-
-def wrap(angle: float) -> float:
-    """``angle`` in ``(-pi, pi]``."""
-    return float(np.pi - (np.pi - angle) % (2 * np.pi))
 
 
 @dataclass(frozen=True)
@@ -52,10 +42,10 @@ class LoopEffect:
 
     def then(self, other: LoopEffect) -> LoopEffect:
         """The effect of executing ``self`` and then ``other``."""
-        return LoopEffect(self.w + rot(-self.dpsi) @ other.w, self.dpsi + other.dpsi)
+        return LoopEffect(self.w + rot2(-self.dpsi) @ other.w, self.dpsi + other.dpsi)
 
     def inverse(self) -> LoopEffect:
-        return LoopEffect(-rot(self.dpsi) @ self.w, -self.dpsi)
+        return LoopEffect(-rot2(self.dpsi) @ self.w, -self.dpsi)
 
 
 @dataclass(frozen=True)
@@ -87,7 +77,7 @@ class Loop:
         # The reversed development, seen from the frame at the end of the loop: points
         # Rot(dpsi) (P_j - w) in reverse order.
         points = np.vstack([[0.0, 0.0], np.cumsum(self.segments, axis=0)])
-        back = (points[::-1] - points[-1]) @ rot(self.dpsi).T
+        back = (points[::-1] - points[-1]) @ rot2(self.dpsi).T
         return Loop(np.diff(back, axis=0), -self.dpsi, self.vertices_O[::-1].copy())
 
 
@@ -155,7 +145,7 @@ class LoopFactory:
         side_lengths = np.array([rho, side1.length, side2.length, rho])
         headings = theta + np.concatenate([[0.0], np.cumsum(turns[:3])])
         segments = side_lengths[:, None] * np.column_stack([np.cos(headings), np.sin(headings)])
-        loop = Loop(segments, wrap(2 * np.pi - turns.sum()),
+        loop = Loop(segments, wrap_angle(2 * np.pi - turns.sum()),
                     np.vstack([self.p_OB, corners]))
         self._cache[key] = loop
         return loop

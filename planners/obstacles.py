@@ -49,15 +49,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from drake_dxgrip.errors import PlanningError, ScenarioError
-from drake_dxgrip.geometry import Ellipsoid, Sphere
-from planners.convex import (
+from drake_dxgrip.planners.convex import (
     _CORNERS,
     SEARCH_DIRECTIONS,
     box_signed_distance,
     min_quadratic_over_box,
 )
+
+from drake_dxgrip.errors import PlanningError, ScenarioError
+from drake_dxgrip.geometry import Ellipsoid, Sphere
 
 __all__ = ["SEARCH_DIRECTIONS", "Box", "Corridor", "Obstacles", "Workspace",
            "box_signed_distance", "min_quadratic_over_box"]

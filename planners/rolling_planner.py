@@ -23,6 +23,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from drake_dxgrip.planners.local import plan_local
+from drake_dxgrip.planners.loops import plane_map
+from drake_dxgrip.planners.obstacles import Obstacles
+from drake_dxgrip.planners.sampling import plan_configuration_path, rotation_angle
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_dxgrip.errors import GeometryError, PlanningError, RollingError
@@ -35,10 +39,6 @@ from drake_dxgrip.rolling import (
     roll_from_state,
     state_from_pose,
 )
-from planners.local import plan_local
-from planners.loops import plane_map
-from planners.obstacles import Obstacles
-from planners.sampling import plan_configuration_path, rotation_angle
 
 
 @dataclass

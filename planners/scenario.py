@@ -239,7 +239,7 @@ class PlanningScenario:
     def make_obstacles(self, surface=None):
         """The :class:`planners.obstacles.Obstacles` of this scenario for ``surface``
         (default :meth:`make_surface`)."""
-        from planners.obstacles import Obstacles
+        from drake_dxgrip.planners.obstacles import Obstacles
 
         surface = self.make_surface() if surface is None else surface
         return Obstacles.from_spec(surface, self.obstacles)

@@ -6,7 +6,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import VectorLogSink
 
-from drake_dxgrip.controllers import (
+from drake_dxgrip.systems.controllers import (
     CLOSING,
     HOLDING,
     LOST,

@@ -6,24 +6,24 @@ import json
 import numpy as np
 import pytest
 import trimesh
+from exploration_helpers import make_exploration_task, open_loop_exploration_diagram
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
-from drake_dxgrip.exploration import (
-    ExplorationController,
-    ExplorationError,
-    MakeExplorationDiagram,
-    fibonacci_directions,
-    make_exploration_task,
-    rotation_increment,
-    solve_angular_velocity,
-)
-from drake_dxgrip.explorer import figure_eight, offset_and_angle
+from drake_dxgrip.errors import ExplorationError
 from drake_dxgrip.geometry import Sphere
+from drake_dxgrip.geometry.lattice import fibonacci_directions
+from drake_dxgrip.geometry.rotations import exp_so3
 from drake_dxgrip.gripper import dxgrip_geometry
-from drake_dxgrip.rolling import resting_pose, roll_on_plane
-from drake_dxgrip.station import load_named_station_scenario
+from drake_dxgrip.rolling import resting_pose, roll_on_plane, solve_angular_velocity
+from drake_dxgrip.scenario import load_named_station_scenario
+from drake_dxgrip.station import MakeExplorationDiagram
+from drake_dxgrip.systems.exploration_gait import (
+    ExplorationController,
+    figure_eight,
+    offset_and_angle,
+)
 
 ELLIPSOID = (0.03, 0.025, 0.022)
 
@@ -46,10 +46,14 @@ class Run:
     """A station-plus-reconstructor simulation; the estimate starts at ``start`` s, and the
     true object pose of the state it started from is kept for the evaluation's alignment."""
 
-    def __init__(self, scenario, *, use_tactile=False, start=0.5, **options):
+    def __init__(self, scenario, *, use_tactile=False, closed_loop=False, start=0.5, **options):
         self.sink = ListSink()
-        self.diagram = MakeExplorationDiagram(scenario, self.sink, use_tactile=use_tactile,
-                                              start_time=start, **options)
+        if closed_loop:  # the library's exploration diagram, as the scenario says
+            scenario.exploration.start_time = start
+            self.diagram = MakeExplorationDiagram(scenario, self.sink)
+        else:
+            self.diagram = open_loop_exploration_diagram(
+                scenario, self.sink, use_tactile=use_tactile, start_time=start, **options)
         self.context = self.diagram.CreateDefaultContext()
         self.simulator = Simulator(self.diagram, self.context)
         self.plant = self.diagram.GetSubsystemByName("station").GetSubsystemByName("plant")
@@ -134,9 +138,9 @@ def test_angular_velocity_from_two_no_slip_contacts_and_the_soft_finger():
     np.testing.assert_allclose(np.cross(got, [0, 0, 0.04]), [0.004, 0, 0], atol=1e-12)
 
 
-def test_rotation_increment_and_fibonacci_directions():
+def test_exp_so3_and_fibonacci_directions():
     w = np.array([0.3, -0.2, 0.5])
-    R = rotation_increment(w, 0.7)
+    R = exp_so3(w, 0.7)
     np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
     np.testing.assert_allclose(R @ w, w, atol=1e-12)
     assert np.arccos((np.trace(R) - 1) / 2) == pytest.approx(np.linalg.norm(w) * 0.7)
@@ -313,8 +317,8 @@ def test_closed_loop_figure_eights_put_a_spheres_contacts_where_the_kinematics_s
     upper one -p (each about its pad's axis)."""
     scenario = load_named_station_scenario(
         "explore", text="{object: 'sphere:0.025', grasp: {initial_separation: 0.0505}}")
-    run = Run(scenario, closed_loop=True, seed=4, start=0.7,
-              controller_options={"start_time": 0.7})
+    scenario.exploration.seed = 4
+    run = Run(scenario, closed_loop=True, start=0.7)
     controller = run.diagram.GetSubsystemByName("explorer")
     controller_context = controller.GetMyContextFromRoot(run.context)
     errors, excursion = [], 0.0
@@ -389,7 +393,7 @@ def test_twenty_seconds_of_exploration_reconstruct_the_ellipsoid(name, target):
     mean radius) from exact contact results after 20 s of exploration, to 2 % from tactile
     sensing with 1 % of full-scale noise; checked against the closed-form ellipsoid along
     2000 rays, with the frames aligned through the true initial pose only."""
-    from drake_dxgrip.explore import run_exploration
+    from drake_dxgrip.runs import run_exploration
 
     scenario = load_named_station_scenario(name)
     assert scenario.duration_s == 20.0 and scenario.object.startswith("ellipsoid")

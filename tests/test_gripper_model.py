@@ -15,9 +15,9 @@ from drake_dxgrip.gripper import (
     DEFAULT_SEPARATION,
     MODEL_URL,
     SIDES,
+    AddDxGrip,
+    CompleteDxGrip,
     GripperError,
-    add_dxgrip,
-    complete_dxgrip,
     crank_angles_for,
     cranks_within_limits,
     desired_state,
@@ -63,7 +63,7 @@ def build(X_WF=None, contact_model=None, sampled=True, extra_sdf=None):
     plant, scene_graph = AddMultibodyPlant(config, builder)
     parser = Parser(plant)
     parser.SetStrictParsing()  # a parser warning about the model is an error here
-    gripper = add_dxgrip(plant, parser, X_WF)
+    gripper = AddDxGrip(plant, parser, X_WF)
     extra = parser.AddModelsFromString(extra_sdf, "sdf")[0] if extra_sdf else None
     plant.SetUseSampledOutputPorts(sampled)
     plant.Finalize()
@@ -122,20 +122,20 @@ def test_model_resolves_through_the_package_map_of_models_root():
 def test_add_dxgrip_refuses_a_plant_without_the_sap_solver():
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), DiagramBuilder())
     with pytest.raises(GripperError, match="SAP.*time_step=0.0"):
-        add_dxgrip(plant)
+        AddDxGrip(plant)
     # Lagged is solved by SAP as well, so the constraints are accepted.
     plant, _ = AddMultibodyPlant(
         MultibodyPlantConfig(time_step=1e-3, discrete_contact_approximation="lagged"),
         DiagramBuilder())
-    add_dxgrip(plant)
+    AddDxGrip(plant)
     assert plant.num_constraints() == 2
 
 
 def test_complete_dxgrip_refuses_a_model_completed_already():
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(**SAP), DiagramBuilder())
-    gripper = add_dxgrip(plant)
+    gripper = AddDxGrip(plant)
     with pytest.raises(GripperError, match="completed already"):
-        complete_dxgrip(plant, gripper)
+        CompleteDxGrip(plant, gripper)
 
 
 def test_default_configuration_is_open_and_parallel():

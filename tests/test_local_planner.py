@@ -4,13 +4,14 @@ trajectories stay in a ball of radius C * delta around the start (the local-loca
 
 import numpy as np
 import pytest
+from drake_dxgrip.planners.local import closest_lattice_vector, gauss_reduce, plan_local
+from drake_dxgrip.planners.loops import LoopFactory, plane_map
 
 from drake_dxgrip.errors import PlanningError
 from drake_dxgrip.geometry import Ellipsoid, Sphere, SphericalHarmonicSurface
 from drake_dxgrip.geometry.harmonics import degree_order, n_coefficients
+from drake_dxgrip.geometry.rotations import wrap_angle
 from drake_dxgrip.rolling import RollingState, change_chart, roll_from_state
-from planners.local import closest_lattice_vector, gauss_reduce, plan_local
-from planners.loops import LoopFactory, plane_map, wrap
 
 Y00 = 1.0 / np.sqrt(4.0 * np.pi)
 
@@ -55,7 +56,7 @@ def test_loop_effects_compose_as_rolling_says(surface):
         path, effect = execute(loops, start)
         end = change_chart(surface, roll_plan(surface, start, path).final_state, base.chart)
         assert np.allclose(end.u, base.u, atol=1e-8)  # the contact came back
-        assert wrap(end.psi - start.psi - effect.dpsi) == pytest.approx(0, abs=1e-8)
+        assert wrap_angle(end.psi - start.psi - effect.dpsi) == pytest.approx(0, abs=1e-8)
         assert np.allclose(end.x, start.x + plane_map(start.psi) @ effect.w, atol=1e-12)
     # A loop and its reversal cancel; holonomy grows like K rho^2.
     assert a.effect.then(a.reversed().effect).dpsi == pytest.approx(0, abs=1e-14)
@@ -102,7 +103,7 @@ def excursion(surface, start, rolled):
     d_x = np.linalg.norm(rolled.x - start.x, axis=1).max()
     psi = np.array([change_chart(surface, rolled.history_state(i), start.chart).psi
                     for i in range(0, len(rolled.s), 5)])
-    d_psi = surface.inner_radius * np.abs([wrap(p - start.psi) for p in psi]).max()
+    d_psi = surface.inner_radius * np.abs([wrap_angle(p - start.psi) for p in psi]).max()
     return max(d_u, d_x, d_psi)
 
 
@@ -125,7 +126,7 @@ def test_local_local_property_over_random_nearby_goals(surface):
             end = change_chart(surface, rolled.final_state, plan.predicted.chart)
             assert np.allclose(end.u, plan.goal.u, atol=1e-8)
             assert np.linalg.norm(end.x - goal.x) <= delta / 20
-            assert abs(wrap(end.psi - plan.goal.psi)) <= delta / 20 / surface.inner_radius
+            assert abs(wrap_angle(end.psi - plan.goal.psi)) <= delta / 20 / surface.inner_radius
             worst = max(worst, excursion(surface, start, rolled) / delta)
         ratios[delta] = worst
     # The trajectory stays within C * delta of the start, with one C for every delta.

@@ -24,18 +24,20 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_dxgrip.errors import DxGripError
 from drake_dxgrip.geometry import Ellipsoid, Sphere, SphericalHarmonicSurface
 from drake_dxgrip.geometry.harmonics import n_coefficients
+from drake_dxgrip.object_models import (
+    AddObject,
+    object_mass_properties,
+    write_object_sdf,
+    write_tetrahedral_vtk,
+)
 from drake_dxgrip.objects import (
     CONE_SPHERE_DEFAULT,
     ObjectModelError,
     ObjectSpec,
-    add_object,
     cone_sphere_radius,
-    object_mass_properties,
     object_mesh,
     object_surface,
     parse_object_spec,
-    write_object_sdf,
-    write_tetrahedral_vtk,
 )
 
 G = 9.81
@@ -119,7 +121,7 @@ def build(spec, directory, *, ground=False, probe=None, **kw):
         plant.RegisterCollisionGeometry(
             plant.world_body(), RigidTransform(probe[1]), DrakeSphere(probe[0]), "probe",
             rigid_props())
-    instance = add_object(plant, spec, directory, **kw)
+    instance = AddObject(plant, spec, directory, **kw)
     plant.Finalize()
     diagram = builder.Build()
     return diagram, plant, scene_graph, instance

@@ -4,6 +4,13 @@ import math
 
 import numpy as np
 import pytest
+from drake_dxgrip.planners.obstacles import (
+    SEARCH_DIRECTIONS,
+    Obstacles,
+    box_signed_distance,
+    min_quadratic_over_box,
+)
+from drake_dxgrip.planners.scenario import load_scenario, resting_pose
 from pydrake.math import RigidTransform, RotationMatrix
 from scipy.optimize import lsq_linear
 from scipy.spatial.transform import Rotation
@@ -11,13 +18,6 @@ from scipy.spatial.transform import Rotation
 from drake_dxgrip.errors import PlanningError, ScenarioError
 from drake_dxgrip.geometry import Ellipsoid, Sphere, SphericalHarmonicSurface
 from drake_dxgrip.geometry.surfaces import Surface
-from planners.obstacles import (
-    SEARCH_DIRECTIONS,
-    Obstacles,
-    box_signed_distance,
-    min_quadratic_over_box,
-)
-from planners.scenario import load_scenario, resting_pose
 
 ELLIPSOID = Ellipsoid(0.15, 0.12, 0.10)
 

@@ -9,13 +9,13 @@ import pytest
 
 from drake_dxgrip.errors import DxGripError
 from drake_dxgrip.geometry.harmonics import degree_order, n_coefficients
+from drake_dxgrip.geometry.lattice import fibonacci_directions
 from drake_dxgrip.geometry.surfaces import Ellipsoid, SphericalHarmonicSurface
 from drake_dxgrip.reconstruction import (
     FitResult,
     OnlineSphericalHarmonicFit,
     ReconstructionError,
     coverage_angle,
-    fibonacci_directions,
     fit_spherical_harmonics,
 )
 

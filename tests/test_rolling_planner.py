@@ -9,12 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from drake_dxgrip.planners.rolling_planner import PlannerSettings, plan_rolling
+from drake_dxgrip.planners.sampling import rotation_angle
+from drake_dxgrip.planners.scenario import load_scenario
 
 from drake_dxgrip.errors import PlanningError, ScenarioError
 from drake_dxgrip.rolling import roll_on_plane, state_from_pose
-from planners.rolling_planner import PlannerSettings, plan_rolling
-from planners.sampling import rotation_angle
-from planners.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 CORRIDOR = ROOT / "models" / "scenarios" / "paper_corridor.yaml"

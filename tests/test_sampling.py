@@ -11,14 +11,15 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 
 pytest.importorskip("ompl")
 
-from drake_dxgrip.errors import PlanningError  # noqa: E402
-from planners.sampling import (  # noqa: E402
+from drake_dxgrip.planners.sampling import (
     ompl_log_captured,
     plan_configuration_path,
     quaternion_from_rotation,
     rotation_angle,
     rotation_from_quaternion,
 )
+
+from drake_dxgrip.errors import PlanningError  # noqa: E402
 
 BOUNDS = ((-1.0, -1.0), (1.0, 1.0))
 I3 = np.eye(3)

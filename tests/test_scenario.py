@@ -4,12 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from pydrake.common.yaml import yaml_dump_typed
-
-from drake_dxgrip.errors import ScenarioError
-from drake_dxgrip.geometry import Ellipsoid, Sphere, SphericalHarmonicSurface
-from planners.obstacles import Obstacles
-from planners.scenario import (
+from drake_dxgrip.planners.obstacles import Obstacles
+from drake_dxgrip.planners.scenario import (
     BoxSpec,
     CorridorSpec,
     PlanningScenario,
@@ -17,6 +13,10 @@ from planners.scenario import (
     load_scenario,
     resting_pose,
 )
+from pydrake.common.yaml import yaml_dump_typed
+
+from drake_dxgrip.errors import ScenarioError
+from drake_dxgrip.geometry import Ellipsoid, Sphere, SphericalHarmonicSurface
 
 EXAMPLE = """
 object: {ellipsoid: [0.15, 0.15, 0.10]}

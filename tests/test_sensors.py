@@ -14,7 +14,7 @@ from pydrake.multibody.tree import SpatialInertia, UnitInertia
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_dxgrip.sensors import (
+from drake_dxgrip.systems.sensors import (
     ForceTorqueSensor,
     IntrinsicTactileSensor,
     SensorError,

@@ -6,15 +6,14 @@ import pytest
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
-from drake_dxgrip.controllers import CLOSING, HOLDING, LOST
 from drake_dxgrip.errors import ScenarioError
-from drake_dxgrip.station import (
-    MakeDxGripStation,
+from drake_dxgrip.scenario import (
     load_named_station_scenario,
     load_station_scenario,
     named_station_scenarios,
-    station_plant,
 )
+from drake_dxgrip.station import MakeDxGripStation, station_plant
+from drake_dxgrip.systems.controllers import CLOSING, HOLDING, LOST
 
 
 def log_index(log):

@@ -68,15 +68,16 @@ __all__ = [
 ]
 
 
-def _check_degree(degree, name: str = "degree") -> int:
-    """Return ``degree`` as a Python int, raising `GeometryError` unless it is an int >= 0."""
+def check_degree(degree, name: str = "degree", error: type[Exception] = GeometryError) -> int:
+    """Return ``degree`` as a Python int, raising ``error`` (a :class:`GeometryError` unless
+    the caller's layer has its own type) unless it is an int >= 0."""
     if isinstance(degree, (bool, np.bool_)) or not isinstance(degree, numbers.Integral):
-        raise GeometryError(
+        raise error(
             f"{name} must be a non-negative integer, got {degree!r} of type {type(degree).__name__}"
         )
     degree = int(degree)
     if degree < 0:
-        raise GeometryError(f"{name} must be a non-negative integer, got {degree}")
+        raise error(f"{name} must be a non-negative integer, got {degree}")
     return degree
 
 
@@ -108,7 +109,7 @@ def n_coefficients(degree: int) -> int:
     GeometryError
         If ``degree`` is not a non-negative integer.
     """
-    degree = _check_degree(degree)
+    degree = check_degree(degree)
     return (degree + 1) ** 2
 
 
@@ -132,7 +133,7 @@ def coefficient_index(l: int, m: int) -> int:  # noqa: E741 - l is the standard 
     GeometryError
         If ``l`` is not a non-negative integer or ``|m| > l``.
     """
-    l = _check_degree(l, "l")  # noqa: E741
+    l = check_degree(l, "l")  # noqa: E741
     if isinstance(m, (bool, np.bool_)) or not isinstance(m, numbers.Integral):
         raise GeometryError(f"m must be an integer, got {m!r}")
     m = int(m)
@@ -161,7 +162,7 @@ def degree_order(degree: int) -> tuple[np.ndarray, np.ndarray]:
     GeometryError
         If ``degree`` is not a non-negative integer.
     """
-    degree = _check_degree(degree)
+    degree = check_degree(degree)
     levels = np.arange(degree + 1)
     l = np.repeat(levels, 2 * levels + 1)  # noqa: E741
     m = np.arange((degree + 1) ** 2) - l * l - l
@@ -345,7 +346,7 @@ def solid_harmonics(degree: int, p, derivatives: int = 0):
         If ``degree`` is not a non-negative integer, ``derivatives`` is not 0, 1 or 2, or ``p``
         is not a real array of shape (..., 3).
     """
-    degree = _check_degree(degree)
+    degree = check_degree(degree)
     derivatives = _check_derivatives(derivatives)
     p = _as_points(p)
     batch = p.shape[:-1]
@@ -391,7 +392,7 @@ def real_spherical_harmonics(degree: int, azimuth, elevation) -> np.ndarray:
         If ``degree`` is not a non-negative integer, or the angles are not real or do not
         broadcast.
     """
-    degree = _check_degree(degree)
+    degree = check_degree(degree)
     u = np.asarray(azimuth)
     v = np.asarray(elevation)
     if np.iscomplexobj(u) or np.iscomplexobj(v):
@@ -457,7 +458,7 @@ class RadialHarmonicFunction:
                     " square (degree + 1)**2"
                 )
             degree = root - 1
-        degree = _check_degree(degree)
+        degree = check_degree(degree)
         expected = (degree + 1) ** 2
         if c.size != expected:
             raise GeometryError(

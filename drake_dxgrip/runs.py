@@ -1,149 +1,182 @@
-"""Explore an object in the simulated DxGrip-II and reconstruct its shape (``dxgrip explore``).
+"""Runs of the station: the one place where a ``Simulator`` is made and the scenario's
+``simulator_config`` applied (:func:`make_simulator`, :func:`advance`).
 
-:func:`run_exploration` simulates a :class:`~drake_dxgrip.station.StationScenario` whose
-``exploration`` settings choose the contact source (exact contact results or tactile sensing),
-the figure-eight gait (:class:`~drake_dxgrip.explorer.ExplorationController`) and the fit; the
-:class:`~drake_dxgrip.exploration.ShapeReconstructor` accumulates the online fit of its
-body-frame samples in its Context and hands them to a :class:`SampleRecorder`, which keeps
-them for evaluation.  A lost grasp stops
-the simulation; the samples taken until then are kept and fitted.
-
-:func:`evaluate_reconstruction` compares a fit with the true object.  The fit lives in the
-estimate's frame E, which the robot chose; the evaluation (not the robot) aligns it with the
-object's frame O through the true pose at the estimate's start, ``X_OE = X_WO(t0)^-1
-X_WE(t0)``.  Errors are measured along 2000 near-uniform rays from O's origin: the true radius
-against the distance at which the ray leaves the reconstruction, rms over the rays, relative
-to the true mean radius; the Hausdorff distance is the symmetric one between those two point
-sets on 10242 rays.
+- :func:`simulate`: the station as the scenario says (``dxgrip simulate``);
+- :func:`measure_roll`: a sphere rolled by the jaw offset, against the kinematics;
+- :func:`run_exploration`: closed-loop exploration and the shape fit (``dxgrip explore``),
+  evaluated against the true object.
 
 Units are SI (metres, radians, seconds).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RigidTransform
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import EventStatus
 
-from drake_dxgrip.errors import ExplorationError
-from drake_dxgrip.objects import cone_sphere_radius, object_surface, parse_object_spec
-from drake_dxgrip.reconstruction import FitResult, fibonacci_directions
+from drake_dxgrip.errors import ExplorationError, ReconstructionError, ScenarioError
+from drake_dxgrip.objects import parse_object_spec
+from drake_dxgrip.reconstruction import FitResult, check_regularization
+from drake_dxgrip.reconstruction.evaluation import evaluate_reconstruction, reconstruction_mesh
+from drake_dxgrip.scenario import StationScenario
+from drake_dxgrip.station import MakeDxGripStation, MakeExplorationDiagram, station_plant
+from drake_dxgrip.systems.shape_reconstructor import SampleRecorder
+
+#: Bodies whose world poses :func:`simulate` reports.
+REPORTED_BODIES = ("object", "upper_pad", "lower_pad")
 
 
-class SampleRecorder:
-    """A :class:`~drake_dxgrip.exploration.ShapeReconstructor` sink that keeps every sample
-    (in the estimate's frame E, metres), for evaluation and re-fitting; the reconstructor's
-    own online fit lives in its Context."""
+def make_simulator(diagram, scenario: StationScenario, context=None) -> Simulator:
+    """A ``Simulator`` of ``diagram`` (optionally on ``context``) with the scenario's
+    ``simulator_config`` applied, initialised."""
+    simulator = Simulator(diagram, context) if context is not None else Simulator(diagram)
+    ApplySimulatorConfig(scenario.simulator_config, simulator)
+    simulator.Initialize()
+    return simulator
 
-    def __init__(self):
-        self._chunks = []
 
-    def add(self, points_E) -> None:
-        self._chunks.append(np.array(points_E, dtype=float).reshape(-1, 3))
+def advance(simulator: Simulator, until: float, *, chunk: float = 0.05,
+            progress: Callable[[float, float], None] | None = None,
+            after_chunk: Callable[[float], bool] | None = None) -> float:
+    """Advance ``simulator`` to ``until`` seconds in chunks of ``chunk`` s, calling
+    ``progress(t, until)`` and ``after_chunk(t)`` after each (which stops the run early by
+    returning True); a monitor's termination also stops it.  Returns the time reached."""
+    context = simulator.get_context()
+    t = context.get_time()
+    while t < until - 1e-12:
+        status = simulator.AdvanceTo(min(until, t + chunk))
+        t = context.get_time()
+        if progress is not None:
+            progress(t, until)
+        stop = after_chunk is not None and after_chunk(t)
+        if stop or status.reason() == status.ReturnReason.kReachedTerminationCondition:
+            break
+    return t
+
+
+class _Recording:
+    """Records the run in ``meshcat`` (if given) for an HTML replay."""
+
+    def __init__(self, meshcat):
+        self.meshcat = meshcat
+
+    def __enter__(self):
+        if self.meshcat is not None:
+            self.meshcat.StartRecording()
+        return self
+
+    def __exit__(self, *exc):
+        if self.meshcat is not None:
+            self.meshcat.StopRecording()
+            self.meshcat.PublishRecording()
+        return False
+
+
+def _world_poses(plant, plant_context) -> dict:
+    return {b: plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName(b))
+            for b in REPORTED_BODIES}
+
+
+# --------------------------------------------------------------------------- simulate
+
+
+@dataclass
+class SimulationResult:
+    """What :func:`simulate` measured (SI units)."""
+
+    # Simulated and wall-clock seconds.
+    sim_time: float
+    wall_time: float
+    # The grasp controller's mode at the end (0 closing, 1 holding, 2 lost).
+    grasp_mode: float
+    # When the grasp was first reported lost, None if never.
+    grasp_lost_at: float | None
+    # The lower pad's normal force at the end, N.
+    grasp_force: float
+    # World poses of REPORTED_BODIES at the start and the end.
+    initial_poses: dict
+    final_poses: dict
 
     @property
-    def points_E(self) -> np.ndarray:
-        """(n, 3) float: every sample so far."""
-        return np.concatenate(self._chunks) if self._chunks else np.zeros((0, 3))
+    def realtime_rate(self) -> float | None:
+        return self.sim_time / self.wall_time if self.wall_time > 0 else None
 
 
-def parse_regularization(text):
-    """``"gcv"`` or a number ``lambda >= 0`` (given as a number or a string)."""
-    if isinstance(text, str) and text.strip().lower() == "gcv":
-        return "gcv"
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        raise ExplorationError(
-            f"regularization must be 'gcv' or a number >= 0, got {text!r}") from None
-    if not value >= 0:
-        raise ExplorationError(f"regularization must be 'gcv' or a number >= 0, got {value}")
-    return value
+def simulate(scenario: StationScenario, meshcat=None, *, record: bool = False,
+             progress: Callable[[float, float], None] | None = None) -> SimulationResult:
+    """Simulate the station of ``scenario`` for ``scenario.duration`` seconds (recorded in
+    ``meshcat`` for a replay when ``record``)."""
+    diagram = MakeDxGripStation(scenario, meshcat)
+    simulator = make_simulator(diagram, scenario)
+    context = simulator.get_context()
+    plant = station_plant(diagram)
+    plant_context = plant.GetMyContextFromRoot(context)
+    initial = _world_poses(plant, plant_context)
+    lost_port = diagram.GetOutputPort("grasp.grasp_lost")
+    lost = []
+
+    def check_lost(t):
+        if not lost and lost_port.Eval(context)[0]:
+            lost.append(t)
+        return False
+
+    wall = time.perf_counter()
+    with _Recording(meshcat if record else None):
+        advance(simulator, scenario.duration_s, progress=progress, after_chunk=check_lost)
+    wall = time.perf_counter() - wall
+    return SimulationResult(
+        sim_time=context.get_time(), wall_time=wall,
+        grasp_mode=float(diagram.GetOutputPort("grasp.mode").Eval(context)[0]),
+        grasp_lost_at=lost[0] if lost else None,
+        grasp_force=float(diagram.GetOutputPort("lower_tactile.normal_force").Eval(context)[0]),
+        initial_poses=initial, final_poses=_world_poses(plant, plant_context))
 
 
-def true_radius(spec, directions_O) -> np.ndarray:
-    """The object's radius (m) along unit directions (n, 3) from O's origin.
+def measure_roll(scenario: StationScenario) -> dict:
+    """Simulate a rolling scenario (a sphere, pads shifted by the task's offset knots) and
+    measure it against the kinematics: the relative pad displacement ``d`` (m, as it really
+    happened), the sphere's rotation (rad) and ``d / (2 r)``, and the real-time rate.
 
-    Raises
-    ------
-    ExplorationError
-        ``mesh`` objects, which have no radial function to compare with.
+    The rotation and ``d`` are taken from ``task.times[0] - 0.05`` s (grasped, before the
+    shift) to ``duration_s``.
     """
-    spec = parse_object_spec(spec) if isinstance(spec, str) else spec
-    d = np.asarray(directions_O, float)
-    if spec.kind == "cone_sphere":
-        return np.asarray(cone_sphere_radius(d, *spec.parameters), float)
-    surface = object_surface(spec)
-    if surface is None:
-        raise ExplorationError(f"no radial function to evaluate a {spec.kind!r} object against")
-    azimuth = np.arctan2(d[:, 1], d[:, 0])
-    elevation = np.arcsin(np.clip(d[:, 2], -1.0, 1.0))
-    return np.asarray(surface.radius(azimuth, elevation), float)
+    spec = parse_object_spec(scenario.object)
+    if spec.kind != "sphere" or not scenario.task.times:
+        raise ScenarioError("measure_roll needs a sphere and task knots for the jaw offset, got "
+                            f"object {scenario.object!r} and {len(scenario.task.times)} knots")
+    diagram = MakeDxGripStation(scenario)
+    simulator = make_simulator(diagram, scenario)
+    plant = station_plant(diagram)
+    context = plant.GetMyContextFromRoot(simulator.get_context())
+
+    def poses():
+        return list(_world_poses(plant, context).values())
+
+    wall = time.perf_counter()
+    simulator.AdvanceTo(scenario.task.times[0] - 0.05)
+    a = poses()
+    simulator.AdvanceTo(scenario.duration_s)
+    wall = time.perf_counter() - wall
+    b = poses()
+    d = float(np.linalg.norm((b[1].translation() - a[1].translation())
+                             - (b[2].translation() - a[2].translation())))
+    angle = float((a[0].rotation().inverse() @ b[0].rotation()).ToAngleAxis().angle())
+    return {"pad_shift_m": d, "rotation_rad": angle,
+            "expected_rotation_rad": d / (2.0 * spec.parameters[0]),
+            "realtime_rate": scenario.duration_s / wall}
 
 
-def _fit_radius_along(fit: FitResult, p_E: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(p_E, axis=1)
-    u = np.arctan2(p_E[:, 1], p_E[:, 0])
-    v = np.arcsin(np.clip(p_E[:, 2] / np.maximum(n, 1e-300), -1.0, 1.0))
-    return fit.radius(u, v)
 
-
-def ray_exit(fit: FitResult, X_OE: RigidTransform, directions_O) -> np.ndarray:
-    """Distance (m) from O's origin along each unit direction (n, 3) at which the ray leaves
-    the fitted surface (given in E), by bisection on ``|x_E| - rho_E(x_E / |x_E|)``.
-
-    Raises
-    ------
-    ExplorationError
-        If O's origin is not inside the fitted surface.
-    """
-    d_O = np.asarray(directions_O, float)
-    X_EO = X_OE.inverse()
-    o_E = X_EO.translation()
-    d_E = d_O @ X_EO.rotation().matrix().T
-    inside = np.linalg.norm(o_E) - _fit_radius_along(fit, o_E[None, :])[0]
-    if not inside < 0:
-        raise ExplorationError(f"O's origin lies {inside * 1e3:.2f} mm outside the "
-                               f"reconstruction: the frames are not aligned")
-    lo = np.zeros(len(d_O))
-    hi = np.full(len(d_O), 4.0 * float(np.max(np.abs(fit.coefficients[0]))) + 1.0)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        x = o_E + mid[:, None] * d_E
-        outside = np.linalg.norm(x, axis=1) > _fit_radius_along(fit, x)
-        hi = np.where(outside, mid, hi)
-        lo = np.where(outside, lo, mid)
-    return 0.5 * (lo + hi)
-
-
-def evaluate_reconstruction(fit: FitResult, X_OE: RigidTransform, spec) -> dict:
-    """Accuracy of a fit (in E) against the true object (in O); see the module docstring.
-
-    Returns
-    -------
-    dict
-        ``mean_radius`` (m), ``rms_radial_error`` (m), ``rms_radial_error_rel``,
-        ``max_radial_error`` (m), ``hausdorff`` (m), ``hausdorff_rel``.
-    """
-    from scipy.spatial import cKDTree
-
-    d = fibonacci_directions(2000)
-    rho = true_radius(spec, d)
-    error = ray_exit(fit, X_OE, d) - rho
-    dense = fibonacci_directions(10242)
-    true_points = true_radius(spec, dense)[:, None] * dense
-    fit_points = ray_exit(fit, X_OE, dense)[:, None] * dense
-    h = max(cKDTree(true_points).query(fit_points)[0].max(),
-            cKDTree(fit_points).query(true_points)[0].max())
-    mean = float(np.mean(rho))
-    rms = float(np.sqrt(np.mean(error**2)))
-    return {"mean_radius": mean, "rms_radial_error": rms, "rms_radial_error_rel": rms / mean,
-            "max_radial_error": float(np.max(np.abs(error))), "hausdorff": float(h),
-            "hausdorff_rel": float(h) / mean}
+# --------------------------------------------------------------------------- explore
 
 
 @dataclass
@@ -202,6 +235,7 @@ class ExplorationResult:
         return out
 
 
+
 def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
                     progress=None) -> ExplorationResult:
     """Simulate ``scenario`` with closed-loop exploration and fit the samples.
@@ -217,29 +251,16 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     -------
     ExplorationResult
     """
-    import time
-
-    from drake_dxgrip.exploration import MakeExplorationDiagram
-
     e = scenario.exploration
     total = float(scenario.duration_s if duration is None else duration)
     if not total > e.start_time:
         raise ExplorationError(f"duration {total} s must exceed the exploration's start "
                                f"{e.start_time} s")
-    regularization = parse_regularization(e.regularization)
+    regularization = check_regularization(e.regularization)
     recorder = SampleRecorder()
-    diagram = MakeExplorationDiagram(
-        scenario, recorder, use_tactile=e.contacts == "tactile", meshcat=meshcat,
-        closed_loop=True, seed=e.seed, start_time=e.start_time, degree=e.degree,
-        smoothness_order=e.smoothness_order, regularization=regularization,
-        weighting=e.weighting,
-        controller_options={"speed": e.speed, "sweep_radius": e.sweep_radius,
-                            "loops_per_sweep": e.loops_per_sweep,
-                            "turn_rate": e.turn_rate,
-                            "turn_acceleration": e.turn_acceleration,
-                            "start_time": e.start_time})
-    context = diagram.CreateDefaultContext()
-    simulator = Simulator(diagram, context)
+    diagram = MakeExplorationDiagram(scenario, recorder, meshcat)
+    simulator = make_simulator(diagram, scenario)
+    context = simulator.get_context()
     station = diagram.GetSubsystemByName("station")
     plant = station.GetSubsystemByName("plant")
     plant_context = plant.GetMyContextFromRoot(context)
@@ -248,6 +269,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     body = plant.GetBodyByName("object")
     lost_port = diagram.GetOutputPort("grasp.grasp_lost")
     limits_port = diagram.GetOutputPort("jaw.beyond_limits")
+    count_port = recon.GetOutputPort("sample_count")
     poses = {}
     lost = []
     beyond = []
@@ -263,22 +285,15 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
             return EventStatus.ReachedTermination(diagram, "grasp lost")
         return EventStatus.Succeeded()
 
+    def record_history(t):
+        history.append((t, int(count_port.Eval(recon_context)[0])))
+        return False
+
     simulator.set_monitor(monitor)
-    if meshcat is not None:
-        meshcat.StartRecording()
     start = time.perf_counter()
-    t = 0.0
-    while t < total - 1e-12 and not lost:
-        t = min(total, t + 0.5)
-        simulator.AdvanceTo(t)
-        t = context.get_time()
-        history.append((t, int(recon.GetOutputPort("sample_count").Eval(recon_context)[0])))
-        if progress is not None:
-            progress(t, total)
+    with _Recording(meshcat):
+        advance(simulator, total, chunk=0.5, progress=progress, after_chunk=record_history)
     wall = time.perf_counter() - start
-    if meshcat is not None:
-        meshcat.StopRecording()
-        meshcat.PublishRecording()
 
     t0 = recon.initial_time(recon_context)
     X_OE = None
@@ -296,7 +311,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     online = recon.get_fit(recon_context)
     try:
         fit = online.solve(regularization, weighting=e.weighting)
-    except Exception as exc:  # ReconstructionError: too few samples or too little coverage
+    except ReconstructionError as exc:  # too few samples or too little coverage
         fit_error = str(exc)
     if fit is not None and X_OE is not None:
         try:
@@ -311,18 +326,6 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
                              sample_history=history,
                              jaw_beyond_limits_at=beyond[0] if beyond else None)
 
-
-def reconstruction_mesh(fit: FitResult, X_OE: RigidTransform, subdivisions: int = 5):
-    """The reconstruction as a trimesh in the object's frame O (metres): an icosphere's
-    directions (in E) scaled by the fitted radius, moved by ``X_OE``."""
-    import trimesh
-
-    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
-    d = np.asarray(sphere.vertices, float)
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    p_E = _fit_radius_along(fit, d)[:, None] * d
-    p_O = p_E @ X_OE.rotation().matrix().T + X_OE.translation()
-    return trimesh.Trimesh(vertices=p_O, faces=np.asarray(sphere.faces), process=False)
 
 
 def show_reconstruction(meshcat, result: ExplorationResult, path: str = "reconstruction"):
@@ -342,9 +345,6 @@ def show_reconstruction(meshcat, result: ExplorationResult, path: str = "reconst
 def save_reconstruction(path, result: ExplorationResult, scenario) -> None:
     """``.npz``: the fit's coefficients (in E), degree, regularization, smoothness order,
     coverage, ``X_OE`` (4 x 4), the samples in E, and the exploration settings."""
-    import dataclasses
-    import json
-
     if result.fit is None:
         raise ExplorationError(f"nothing to save: {result.fit_error}")
     np.savez(path, coefficients=result.fit.coefficients, degree=result.fit.degree,

@@ -61,6 +61,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_dxgrip.errors import ExplorationError
+from drake_dxgrip.geometry.rotations import rot2
 from drake_dxgrip.gripper import SIDES, dxgrip_geometry
 
 # Layout of the controller's discrete state.
@@ -106,11 +107,6 @@ def offset_and_angle(Delta_P, phi_previous: float):
     phi = base + n * math.pi
     d = dx * math.cos(phi) - dy * math.sin(phi)
     return d, phi
-
-
-def _rot(theta: float) -> np.ndarray:
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s], [s, c]])
 
 
 class ExplorationController(LeafSystem):
@@ -252,7 +248,7 @@ class ExplorationController(LeafSystem):
     def _phi_for(theta: float, phi_previous: float) -> float:
         # Leaving the centre along the figure-eight's tangent R(theta) (0, 1): the pad angle
         # at which Delta points that way (or opposite), nearest the present one.
-        _, phi = offset_and_angle(_rot(theta) @ np.array([0.0, 1.0]), phi_previous)
+        _, phi = offset_and_angle(rot2(theta) @ np.array([0.0, 1.0]), phi_previous)
         return phi
 
     def _update(self, context, state):
@@ -269,7 +265,7 @@ class ExplorationController(LeafSystem):
             x[_PHASE], x[_K] = _TURN, 0.0
         # The object's asymmetry h (both contacts seen), in the lower pad's frame.
         c_l, c_u = self._ports[1].Eval(context), self._ports[0].Eval(context)
-        R_PF = _rot(-phi_old)
+        R_PF = rot2(-phi_old)
         if np.all(np.isfinite(c_l[:2])) and np.all(np.isfinite(c_u[:2])):
             q = 0.5 * (R_PF @ c_l[:2] - R_PF @ np.array([c_u[0], -c_u[1]]))
             h = q - 0.5 * (R_PF @ np.array([x[_D], 0.0]))
@@ -283,7 +279,7 @@ class ExplorationController(LeafSystem):
                 x[_PHASE], x[_S] = _TURN, 0.0
         if x[_PHASE] == _LOOP:
             p0, _ = figure_eight(x[_S], self._a)
-            x[_PATH] = _rot(x[_THETA]) @ p0
+            x[_PATH] = rot2(x[_THETA]) @ p0
             Delta = 2.0 * (x[_PATH] - x[_BIAS])
             _, phi_target = offset_and_angle(Delta, phi_old)
         else:  # turning the grasp about the pad centres

@@ -15,12 +15,6 @@ The estimate starts in an arbitrary but fixed frame (``R = I``, ``o`` the contac
 the first grasped update), or at a pose given with
 :meth:`ShapeReconstructor.set_initial_estimate`; aligning ``E`` with the object's own frame is
 the evaluation's business (it knows the true initial pose: ``X_OE = X_WO(t0)^-1 X_WE(t0)``).
-
-:func:`make_exploration_task` writes random, smooth, seeded jaw-offset and pad-angle knots for
-the station's :class:`~drake_dxgrip.station.TaskSpec` (open loop; such random paths sweep the
-object poorly: see :mod:`drake_dxgrip.explorer`); :func:`MakeExplorationDiagram` wires a
-station and a reconstructor together, optionally with the closed-loop figure-eight
-:class:`~drake_dxgrip.explorer.ExplorationController`.
 """
 
 from __future__ import annotations
@@ -31,17 +25,14 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import ContactResults
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from drake_dxgrip.errors import ExplorationError, ReconstructionError
-from drake_dxgrip.explorer import ExplorationController  # noqa: F401 - re-exported
-from drake_dxgrip.gripper import SIDES, dxgrip_geometry
-from drake_dxgrip.reconstruction import (  # noqa: F401 - fibonacci_directions re-exported
-    OnlineSphericalHarmonicFit,
-    check_weighting,
-    fibonacci_directions,
-)
-from drake_dxgrip.station import MakeDxGripStation, TaskSpec
+from drake_dxgrip.geometry.lattice import fibonacci_directions
+from drake_dxgrip.geometry.rotations import exp_so3
+from drake_dxgrip.gripper import SIDES
+from drake_dxgrip.reconstruction import OnlineSphericalHarmonicFit, check_weighting
+from drake_dxgrip.rolling import solve_angular_velocity
 
 # Layout of the "estimate" discrete-state group.
 _INIT, _O, _R, _COUNT, _PTS, _W = 0, slice(1, 4), slice(4, 13), 13, slice(14, 20), slice(20, 23)
@@ -49,51 +40,6 @@ _INIT, _O, _R, _COUNT, _PTS, _W = 0, slice(1, 4), slice(4, 13), 13, slice(14, 20
 _T0, _O0, _R0 = 23, slice(24, 27), slice(27, 36)
 _NX = 36
 
-
-def skew(v) -> np.ndarray:
-    """``[v]x``: ``skew(v) @ u == cross(v, u)``."""
-    x, y, z = v
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
-def rotation_increment(w, dt: float) -> np.ndarray:
-    """``exp([w]x dt)`` (Rodrigues), (3, 3)."""
-    theta = float(np.linalg.norm(w)) * dt
-    if theta < 1e-12:
-        return np.eye(3) + skew(w) * dt
-    K = skew(np.asarray(w) / np.linalg.norm(w))
-    return np.eye(3) + np.sin(theta) * K + (1.0 - np.cos(theta)) * K @ K
-
-
-def solve_angular_velocity(p_WC1, p_WC2, v_WC1, v_WC2, n_W, w_spin) -> np.ndarray:
-    """The object's angular velocity from two no-slip contacts and the no-spin condition.
-
-    Solves, in least squares, ``w x (c2 - c1) = v2 - v1`` (rank 2) stacked with
-    ``|c2 - c1| (w . n) = |c2 - c1| w_spin`` (the row scaled to the same units, m/s), so that
-    near-degenerate geometries (``n`` perpendicular to ``c2 - c1``) still give a finite,
-    minimum-norm answer.
-
-    Parameters
-    ----------
-    p_WC1, p_WC2 : (3,) float
-        Contact points in the world, metres.
-    v_WC1, v_WC2 : (3,) float
-        The object's material velocities there (the pads' surface velocities), m/s.
-    n_W : (3,) float
-        The soft-finger pad's unit normal.
-    w_spin : float
-        The soft-finger pad's angular velocity about ``n_W``, rad/s.
-
-    Returns
-    -------
-    w_W : (3,) float, rad/s
-    """
-    d = np.asarray(p_WC2, float) - np.asarray(p_WC1, float)
-    scale = max(float(np.linalg.norm(d)), 1e-9)
-    A = np.vstack([-skew(d), scale * np.asarray(n_W, float)[None, :]])
-    b = np.concatenate([np.asarray(v_WC2, float) - np.asarray(v_WC1, float), [scale * w_spin]])
-    w, *_ = np.linalg.lstsq(A, b, rcond=1e-8)
-    return w
 
 
 def deepest_contact_point(surface, n_W, line_tolerance: float | None = None,
@@ -460,7 +406,7 @@ class ShapeReconstructor(LeafSystem):
             dt = self._period
             o = o + dt * np.mean([v + np.cross(w, o - c) for v, c in zip(velocities, points)],
                                  axis=0)
-            R = rotation_increment(w, dt) @ R
+            R = exp_so3(w, dt) @ R
             u, _, vt = np.linalg.svd(R)
             R = u @ vt
         x[_O], x[_R], x[_W] = o, R.ravel(order="F"), w
@@ -486,147 +432,20 @@ class ShapeReconstructor(LeafSystem):
         estimate.SetFromVector(x)
 
 
-# --------------------------------------------------------------------------- exploration task
 
+class SampleRecorder:
+    """A :class:`ShapeReconstructor` sink that keeps every sample
+    (in the estimate's frame E, metres), for evaluation and re-fitting; the reconstructor's
+    own online fit lives in its Context."""
 
-def make_exploration_task(duration: float, seed: int = 0, *, start: float = 0.6,
-                          knot_period: float = 0.1, margin: float = 0.006,
-                          offset_speed: float = 0.02, pad_rate: float = 0.8,
-                          max_pad_angle: float = 1.2,
-                          geometry=None) -> TaskSpec:
-    """Random, smooth, seeded jaw-offset and pad-angle knots for the station.
+    def __init__(self):
+        self._chunks = []
 
-    The offset is a random walk with reflection at ``±(pad_radius - margin)``, its rate
-    smoothed (a first-order filter of white noise, capped at ``offset_speed``).  A contact
-    moves about half the offset change relative to its pad (exactly half for a sphere), so the
-    contacts stay within about ``(pad_radius - margin) / 2`` of the pad centres plus what the
-    pad rotations add; this is open loop (see :class:`ExplorationController` for the
-    closed-loop re-centring the station cannot take yet).  The pad angles are smoothed random
-    walks too (rates up to ``pad_rate``), pulled back towards zero beyond ``max_pad_angle``.
-    Nothing happens before ``start`` (the grasp closes and settles).
+    def add(self, points_E) -> None:
+        self._chunks.append(np.array(points_E, dtype=float).reshape(-1, 3))
 
-    Parameters
-    ----------
-    duration : float
-        Seconds (the task's last knot).
-    seed : int
-        Same seed, same task.
-    start : float
-        Seconds.
-    knot_period : float
-        Seconds between knots (first-order hold between them).
-    margin : float
-        Metres kept between a contact and the pad's edge.
-    offset_speed, pad_rate : float
-        m/s and rad/s.
-    max_pad_angle : float
-        Radians.
-    geometry : DxGripGeometry, optional
+    @property
+    def points_E(self) -> np.ndarray:
+        """(n, 3) float: every sample so far."""
+        return np.concatenate(self._chunks) if self._chunks else np.zeros((0, 3))
 
-    Returns
-    -------
-    TaskSpec
-    """
-    if not duration > start:
-        raise ExplorationError(f"duration ({duration} s) must exceed the start ({start} s)")
-    g = dxgrip_geometry() if geometry is None else geometry
-    limit = g.pad_radius - margin
-    if not limit > 0:
-        raise ExplorationError(f"margin {margin} m leaves no room on a {g.pad_radius} m pad")
-    rng = np.random.default_rng(seed)
-    times = np.arange(start, duration + 1e-9, knot_period)
-    offset, pads = [0.0], [np.zeros(2)]
-    rate, pad_w = 0.0, np.zeros(2)
-    alpha = 0.3  # smoothing of the rates per knot
-    for _ in times[1:]:
-        rate = (1 - alpha) * rate + alpha * offset_speed * rng.uniform(-1.0, 1.0) * 2.0
-        rate = float(np.clip(rate, -offset_speed, offset_speed))
-        nxt = offset[-1] + rate * knot_period
-        if abs(nxt) > limit:  # reflect
-            nxt = np.sign(nxt) * (2 * limit - abs(nxt))
-            rate = -rate
-        offset.append(float(nxt))
-        pad_w = (1 - alpha) * pad_w + alpha * pad_rate * rng.uniform(-1.0, 1.0, 2) * 2.0
-        pad_w = np.clip(pad_w, -pad_rate, pad_rate)
-        angles = pads[-1] + pad_w * knot_period
-        over = np.abs(angles) > max_pad_angle
-        pad_w[over] = -pad_w[over]
-        angles = np.clip(angles, -max_pad_angle, max_pad_angle)
-        pads.append(angles)
-    pads = np.array(pads)
-    return TaskSpec(times=[float(t) for t in times], offset=offset,
-                    upper_pad=[float(a) for a in pads[:, 0]],
-                    lower_pad=[float(a) for a in pads[:, 1]])
-
-
-# --------------------------------------------------------------------------- diagram
-
-
-def MakeExplorationDiagram(scenario, sink, *, use_tactile: bool = False, meshcat=None,
-                           closed_loop: bool = False, seed: int = 0,
-                           controller_options: dict | None = None,
-                           **reconstructor_options):
-    """The station with a :class:`ShapeReconstructor` attached, in an outer Diagram.
-
-    Parameters
-    ----------
-    scenario : StationScenario
-        Its ``task`` drives the exploration (e.g. from :func:`make_exploration_task`).
-    sink : object with ``add(points_E)``
-    use_tactile : bool
-        Contacts from the tactile sensors' centroids rather than the contact results.
-    meshcat : Meshcat, optional
-    closed_loop : bool
-        Drive the jaws with a :class:`~drake_dxgrip.explorer.ExplorationController` (seeded
-        with ``seed``; ``controller_options`` passed to it) fed by the tactile centroids,
-        instead of the scenario's task knots.
-    **reconstructor_options
-        Passed to :class:`ShapeReconstructor` (``period`` defaults to the plant's step).
-
-    Returns
-    -------
-    Diagram
-        Subsystems ``station`` and ``reconstructor``; the station's ports are exported under
-        their own names, the reconstructor's as ``reconstructor.{port}``.
-    """
-    builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", MakeDxGripStation(
-        scenario, meshcat, external_task=closed_loop))
-    if closed_loop:
-        controller = builder.AddNamedSystem(
-            "explorer", ExplorationController(period=scenario.plant_config.time_step or 3e-3,
-                                              seed=seed, **(controller_options or {})))
-        for side in SIDES:
-            builder.Connect(station.GetOutputPort(f"{side}_tactile.centroid_S"),
-                            controller.GetInputPort(f"{side}_centroid_S"))
-        builder.Connect(controller.GetOutputPort("offset"), station.GetInputPort("jaw.offset"))
-        builder.Connect(controller.GetOutputPort("pad_angles"),
-                        station.GetInputPort("jaw.pad_angles"))
-        builder.Connect(controller.GetOutputPort("pad_rates"),
-                        station.GetInputPort("jaw.pad_rates"))
-        builder.ExportOutput(controller.GetOutputPort("path_point_P"), "explorer.path_point_P")
-    plant = station.GetSubsystemByName("plant")
-    reconstructor_options.setdefault("period", scenario.plant_config.time_step or 3e-3)
-    recon = builder.AddNamedSystem("reconstructor", ShapeReconstructor(
-        plant, sink, use_tactile=use_tactile, **reconstructor_options))
-    builder.Connect(station.GetOutputPort("plant.state"), recon.get_state_input_port())
-    if use_tactile:
-        for side in SIDES:
-            builder.Connect(station.GetOutputPort(f"{side}_tactile.centroid_S"),
-                            recon.get_centroid_input_port(side))
-            builder.Connect(station.GetOutputPort(f"{side}_tactile.normal_force"),
-                            recon.GetInputPort(f"{side}_normal_force"))
-    else:
-        builder.Connect(station.GetOutputPort("plant.contact_results"),
-                        recon.get_contact_results_input_port())
-    builder.Connect(station.GetOutputPort("lower_tactile.normal_force"),
-                    recon.get_normal_force_input_port())
-    for i in range(station.num_output_ports()):
-        port = station.get_output_port(i)
-        builder.ExportOutput(port, port.get_name())
-    for i in range(recon.num_output_ports()):
-        port = recon.get_output_port(i)
-        builder.ExportOutput(port, f"reconstructor.{port.get_name()}")
-    diagram = builder.Build()
-    diagram.set_name("dxgrip_exploration")
-    return diagram

@@ -1,0 +1,35 @@
+"""Small rotation helpers: the 2-D rotation, angle wrapping, the cross-product matrix and
+the exponential map of SO(3); angles in radians."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def rot2(angle: float) -> np.ndarray:
+    """The 2-D rotation matrix by ``angle`` radians, (2, 2)."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def wrap_angle(angle: float) -> float:
+    """``angle`` in ``(-pi, pi]``."""
+    return float(np.pi - (np.pi - angle) % (2 * np.pi))
+
+
+def skew(v) -> np.ndarray:
+    """``[v]x``: ``skew(v) @ u == cross(v, u)``."""
+    x, y, z = v
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def exp_so3(w, dt: float) -> np.ndarray:
+    """``exp([w]x dt)`` (Rodrigues), (3, 3)."""
+    theta = float(np.linalg.norm(w)) * dt
+    if theta < 1e-12:
+        return np.eye(3) + skew(w) * dt
+    K = skew(np.asarray(w) / np.linalg.norm(w))
+    return np.eye(3) + np.sin(theta) * K + (1.0 - np.cos(theta)) * K @ K
+
