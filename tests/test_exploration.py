@@ -1,11 +1,9 @@
 """Exploration by rolling: the angular-velocity solve, pose estimation against the true pose,
 body-frame samples against the true surface, tactile input, determinism and a lost grasp."""
 
-import json
 
 import numpy as np
 import pytest
-import trimesh
 from exploration_helpers import make_exploration_task, open_loop_exploration_diagram
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
@@ -338,52 +336,10 @@ def test_closed_loop_figure_eights_put_a_spheres_contacts_where_the_kinematics_s
     assert run.port("reconstructor.sample_count")[0] > 1000
 
 
-def test_dxgrip_explore_reports_too_little_coverage_and_keeps_the_samples(tmp_path, capsys):
-    from drake_dxgrip.cli import main
-
-    rc = main(["explore", "--object", "sphere:0.025", "--duration", "1.5", "--json", "--quiet",
-               "--scenario-text",
-               "{grasp: {initial_separation: 0.0505}, "
-               "exploration: {degree: 12, weighting: samples}}",
-               "--out", str(tmp_path / "r.npz")])
-    captured = capsys.readouterr()
-    summary = json.loads(captured.out)
-    assert rc == 1
-    assert summary["samples"] > 100 and summary["grasp_lost_at_s"] is None
-    assert summary["coverage"] < 0.5
-    assert f"{summary['coverage']:.3f}" in captured.err and "too little coverage" in captured.err
-    assert not (tmp_path / "r.npz").exists()
 
 
-def test_dxgrip_explore_reports_a_jaw_command_beyond_the_crank_limits(capsys):
-    """A 24 mm ball: at its 22 mm grasp the jaws reach about 30 mm of offset, and the gait's
-    34 mm sweeps ask for more.  The run goes on (the cranks' stops hold) and says when."""
-    from drake_dxgrip.cli import main
-
-    rc = main(["explore", "--object", "sphere:0.012", "--duration", "2.5", "--json", "--quiet",
-               "--scenario-text", "{grasp: {initial_separation: 0.026}, "
-               "exploration: {degree: 2}}"])
-    captured = capsys.readouterr()
-    summary = json.loads(captured.out)
-    assert rc == 0 and summary["grasp_lost_at_s"] is None
-    assert 0.6 < summary["jaw_beyond_limits_at_s"] < 2.5
-    assert summary["duration_s"] == pytest.approx(2.5)
-    assert f"{summary['jaw_beyond_limits_at_s']:.3f} s" in captured.err
-    assert "beyond its joint range" in captured.err
 
 
-def test_dxgrip_explore_rejects_bad_exploration_settings(capsys):
-    from drake_dxgrip.cli import main
-
-    rc = main(["explore", "--scenario-text", "{exploration: {regularization: '-1'}}",
-               "--duration", "1.0", "--quiet"])
-    assert rc == 2
-    assert "exploration.regularization" in capsys.readouterr().err
-    rc = main(["explore", "--scenario-text", "{exploration: {weighting: cells}}",
-               "--duration", "1.0", "--quiet"])
-    assert rc == 2
-    assert "'exploration.weighting': weighting must be one of samples, directions, got 'cells'" \
-        in capsys.readouterr().err
 
 
 @pytest.mark.slow
@@ -407,28 +363,3 @@ def test_twenty_seconds_of_exploration_reconstruct_the_ellipsoid(name, target):
     assert result.drift_position < (1e-3 if name == "explore" else 2.5e-3)
     assert result.drift_angle < np.radians(6.0)
 
-
-def test_dxgrip_explore_reports_a_lost_grasp_and_fits_the_samples_taken(tmp_path, capsys):
-    """The jaws may not close below 47 mm: once the ellipsoid rolls to show its 44 mm width the
-    squeeze vanishes, the grasp is lost, the run stops and what was sampled is still fitted."""
-    from drake_dxgrip.cli import main
-
-    out, html = tmp_path / "recon.npz", tmp_path / "explore.html"
-    rc = main(["explore", "--duration", "8", "--json", "--quiet", "--out", str(out),
-               "--html", str(html), "--mesh", str(tmp_path / "recon.obj"),
-               "--scenario-text", "{object_rpy_deg: [90, 0, 0], grasp: "
-               "{initial_separation: 0.0505, min_separation: 0.047}}"])
-    captured = capsys.readouterr()
-    summary = json.loads(captured.out)
-    assert rc == 0
-    assert 1.0 < summary["grasp_lost_at_s"] < 8.0
-    assert summary["duration_s"] == pytest.approx(summary["grasp_lost_at_s"])
-    assert "grasp was lost" in captured.err and str(summary["samples"]) in captured.err
-    saved = np.load(out)
-    assert len(saved["points_E"]) == summary["samples"] > 1000
-    assert summary["rms_radial_error_rel"] < 0.05  # a partial exploration, still the ellipsoid
-    assert html.stat().st_size > 1e6  # a self-contained replay, the reconstruction drawn in
-    mesh = trimesh.load(tmp_path / "recon.obj")
-    assert mesh.is_watertight
-    # The mesh is in the object's frame O: the ellipsoid's semi-axes within a millimetre.
-    np.testing.assert_allclose(mesh.extents / 2, ELLIPSOID, atol=1e-3)

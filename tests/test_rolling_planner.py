@@ -2,9 +2,6 @@
 start pose by the independent-of-the-planner kinematics, reproduces the predicted motion,
 stays in free space and ends inside the tolerance; bad problems are refused with numbers."""
 
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -127,30 +124,3 @@ def test_malformed_scenarios_name_the_field():
         load_scenario(text="object: {sphere: 0.05}\ngoal: {contact: [1, 0]}\n"
                            "tolerance: {position: -0.1}")
 
-
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "drake_dxgrip.cli", "plan", *args],
-                          capture_output=True, text=True, timeout=600)
-
-
-def test_cli_plan_writes_plan_json_summary_and_plot(tmp_path):
-    scenario = tmp_path / "s.yaml"
-    scenario.write_text("object: {sphere: 0.05}\n"
-                        "goal: {contact: [0.1, 0.03], rpy_deg: [0, 30, 0]}\n"
-                        "tolerance: {position: 0.002, angle_deg: 0.5}\n")
-    out, plot = tmp_path / "plan.json", tmp_path / "plan.png"
-    proc = run_cli(str(scenario), "--out", str(out), "--json", "--plot", str(plot))
-    assert proc.returncode == 0, proc.stderr
-    summary = json.loads(proc.stdout)
-    assert summary["moves"] <= summary["move_bound"]
-    assert "[" in proc.stderr  # the progress display
-    data = json.loads(out.read_text())
-    for key in ("start_pose", "goal_pose", "plane_path", "predicted_final_pose",
-                "planning_time_s", "move_bound"):
-        assert key in data
-    assert np.array(data["start_pose"]).shape == (4, 4)
-    assert np.array(data["plane_path"]).shape[1] == 2
-    assert plot.stat().st_size > 10_000
-    # The scenario text is merged over the file.
-    proc = run_cli(str(scenario), "--scenario-text", "tolerance: {position: -1}", "--quiet")
-    assert proc.returncode == 2 and "tolerance.position" in proc.stderr

@@ -256,28 +256,3 @@ def test_a_jaw_command_beyond_the_crank_limits_is_held_by_the_hard_stops_and_fla
     assert separation == pytest.approx(0.022, abs=0.001)  # still squeezing the ball
     assert run.port("grasp.squeeze")[0] == pytest.approx(5.0, rel=0.1)
 
-
-def test_cli_simulate_prints_the_summary_and_writes_a_replay(tmp_path):
-    import json
-    import subprocess
-    import sys
-
-    html = tmp_path / "replay.html"
-    proc = subprocess.run(
-        [sys.executable, "-m", "drake_dxgrip.cli", "simulate", "--scenario", "roll_sphere",
-         "--object", "sphere:0.024", "--duration", "0.2", "--json", "--html", str(html),
-         "--quiet"], capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    summary = json.loads(proc.stdout)
-    assert summary["object"] == "sphere:0.024"
-    assert summary["sim_time_s"] == pytest.approx(0.2)
-    assert summary["realtime_rate"] == pytest.approx(
-        summary["sim_time_s"] / summary["wall_time_s"])
-    for body in ("object", "upper_pad", "lower_pad"):
-        assert np.array(summary["poses"][body]["initial"]).shape == (4, 4)
-        assert np.array(summary["poses"][body]["final"]).shape == (4, 4)
-    assert html.stat().st_size > 100_000
-    bad = subprocess.run([sys.executable, "-m", "drake_dxgrip.cli", "simulate", "--scenario",
-                          "hold_sphere", "--scenario-text", "object_mas: 1"],
-                         capture_output=True, text=True, timeout=600)
-    assert bad.returncode == 2 and "object_mas" in bad.stderr

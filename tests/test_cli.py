@@ -1,0 +1,156 @@
+"""The ``dxgrip`` command line, every subcommand run in process as a user types it
+(``main(argv)``: exit code, stdout, stderr): demo, plan, simulate, explore and their errors."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from drake_dxgrip.cli import main
+
+ELLIPSOID = (0.03, 0.025, 0.022)  # the explore scenario's object, semi-axes in metres
+
+
+def dxgrip(capsys, *argv):
+    """Run ``dxgrip ARGV``; returns (exit code, stdout, stderr)."""
+    capsys.readouterr()
+    try:
+        rc = main([str(a) for a in argv])
+    except SystemExit as exc:  # argparse's usage errors
+        rc = exc.code
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_demo_prints_consistent_figures(tmp_path, capsys):
+    plot = tmp_path / "demo.png"
+    rc, out, err = dxgrip(capsys, "demo", "--json", "--plot", plot)
+    assert rc == 0, err
+    summary = json.loads(out)
+    assert plot.stat().st_size > 10_000
+    assert summary["geodesic_end_error_m"] < 1e-8
+    assert summary["loop_closure_error_m"] < 1e-8
+    assert summary["loop_holonomy_rad"] == pytest.approx(summary["loop_gauss_bonnet_rad"],
+                                                         abs=1e-6)
+    assert summary["loop_holonomy_rad"] > 0.05
+    assert summary["random_path_length_m"] == 1.0
+    # The corridor plan, rolled, ends inside its 1 % tolerance (10 mm, 3.6 deg).
+    assert summary["plan_position_error_m"] <= 0.01
+    assert summary["plan_angle_error_deg"] <= 3.6
+    assert summary["plan_moves"] <= summary["plan_move_bound"]
+    # The simulated DxGrip-II rolls the sphere as the kinematics says (2 %).
+    assert summary["station_roll_rad"] == pytest.approx(summary["station_roll_expected_rad"],
+                                                        rel=0.02)
+
+
+def test_bad_arguments_get_the_usage(capsys):
+    rc, _, err = dxgrip(capsys, "demo", "--seed", "x")
+    assert rc == 2 and "invalid int value" in err
+
+
+def test_plan_writes_plan_json_summary_and_plot(tmp_path, capsys):
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("object: {sphere: 0.05}\n"
+                        "goal: {contact: [0.1, 0.03], rpy_deg: [0, 30, 0]}\n"
+                        "tolerance: {position: 0.002, angle_deg: 0.5}\n")
+    out, plot = tmp_path / "plan.json", tmp_path / "plan.png"
+    rc, stdout, err = dxgrip(capsys, "plan", scenario, "--out", out, "--json", "--plot", plot)
+    assert rc == 0, err
+    summary = json.loads(stdout)
+    assert summary["moves"] <= summary["move_bound"]
+    assert "[" in err  # the progress display
+    data = json.loads(out.read_text())
+    for key in ("start_pose", "goal_pose", "plane_path", "predicted_final_pose",
+                "planning_time_s", "move_bound"):
+        assert key in data
+    assert np.array(data["start_pose"]).shape == (4, 4)
+    assert np.array(data["plane_path"]).shape[1] == 2
+    assert plot.stat().st_size > 10_000
+    # The scenario text is merged over the file.
+    rc, _, err = dxgrip(capsys, "plan", scenario, "--scenario-text",
+                        "tolerance: {position: -1}", "--quiet")
+    assert rc == 2 and "tolerance.position" in err
+
+
+def test_simulate_prints_the_summary_and_writes_a_replay(tmp_path, capsys):
+    html = tmp_path / "replay.html"
+    rc, out, err = dxgrip(capsys, "simulate", "--scenario", "roll_sphere", "--object",
+                          "sphere:0.024", "--duration", "0.2", "--json", "--html", html,
+                          "--quiet")
+    assert rc == 0, err
+    summary = json.loads(out)
+    assert summary["object"] == "sphere:0.024"
+    assert summary["sim_time_s"] == pytest.approx(0.2)
+    assert summary["realtime_rate"] == pytest.approx(
+        summary["sim_time_s"] / summary["wall_time_s"])
+    for body in ("object", "upper_pad", "lower_pad"):
+        assert np.array(summary["poses"][body]["initial"]).shape == (4, 4)
+        assert np.array(summary["poses"][body]["final"]).shape == (4, 4)
+    assert html.stat().st_size > 100_000
+    rc, _, err = dxgrip(capsys, "simulate", "--scenario", "hold_sphere", "--scenario-text",
+                        "object_mas: 1")
+    assert rc == 2 and "object_mas" in err
+
+
+def test_explore_reports_too_little_coverage_and_keeps_the_samples(tmp_path, capsys):
+    rc, out, err = dxgrip(capsys, "explore", "--object", "sphere:0.025", "--duration", "1.5",
+                          "--json", "--quiet", "--scenario-text",
+               "{grasp: {initial_separation: 0.0505}, "
+               "exploration: {degree: 12, weighting: samples}}",
+               "--out", str(tmp_path / "r.npz"))
+    summary = json.loads(out)
+    assert rc == 1
+    assert summary["samples"] > 100 and summary["grasp_lost_at_s"] is None
+    assert summary["coverage"] < 0.5
+    assert f"{summary['coverage']:.3f}" in err and "too little coverage" in err
+    assert not (tmp_path / "r.npz").exists()
+
+
+def test_explore_reports_a_jaw_command_beyond_the_crank_limits(capsys):
+    """A 24 mm ball: at its 22 mm grasp the jaws reach about 30 mm of offset, and the gait's
+    34 mm sweeps ask for more.  The run goes on (the cranks' stops hold) and says when."""
+    rc, out, err = dxgrip(capsys, "explore", "--object", "sphere:0.012", "--duration", "2.5",
+                          "--json", "--quiet", "--scenario-text",
+                          "{grasp: {initial_separation: 0.026}, exploration: {degree: 2}}")
+    summary = json.loads(out)
+    assert rc == 0 and summary["grasp_lost_at_s"] is None
+    assert 0.6 < summary["jaw_beyond_limits_at_s"] < 2.5
+    assert summary["duration_s"] == pytest.approx(2.5)
+    assert f"{summary['jaw_beyond_limits_at_s']:.3f} s" in err
+    assert "beyond its joint range" in err
+
+
+def test_explore_rejects_bad_exploration_settings(capsys):
+    rc, out, err = dxgrip(capsys, "explore", "--scenario-text",
+                          "{exploration: {regularization: '-1'}}", "--duration", "1.0", "--quiet")
+    assert rc == 2
+    assert "exploration.regularization" in err
+    rc, out, err = dxgrip(capsys, "explore", "--scenario-text", "{exploration: {weighting: cells}}",
+               "--duration", "1.0", "--quiet")
+    assert rc == 2
+    assert "'exploration.weighting': weighting must be one of samples, directions, got 'cells'" \
+        in err
+
+
+def test_explore_reports_a_lost_grasp_and_fits_the_samples_taken(tmp_path, capsys):
+    """The jaws may not close below 47 mm: once the ellipsoid rolls to show its 44 mm width the
+    squeeze vanishes, the grasp is lost, the run stops and what was sampled is still fitted."""
+    npz, html = tmp_path / "recon.npz", tmp_path / "explore.html"
+    rc, out, err = dxgrip(capsys, "explore", "--duration", "8", "--json", "--quiet", "--out", npz,
+               "--html", str(html), "--mesh", str(tmp_path / "recon.obj"),
+               "--scenario-text", "{object_rpy_deg: [90, 0, 0], grasp: "
+               "{initial_separation: 0.0505, min_separation: 0.047}}")
+    summary = json.loads(out)
+    assert rc == 0
+    assert 1.0 < summary["grasp_lost_at_s"] < 8.0
+    assert summary["duration_s"] == pytest.approx(summary["grasp_lost_at_s"])
+    assert "grasp was lost" in err and str(summary["samples"]) in err
+    saved = np.load(npz)
+    assert len(saved["points_E"]) == summary["samples"] > 1000
+    assert summary["rms_radial_error_rel"] < 0.05  # a partial exploration, still the ellipsoid
+    assert html.stat().st_size > 1e6  # a self-contained replay, the reconstruction drawn in
+    mesh = trimesh.load(tmp_path / "recon.obj")
+    assert mesh.is_watertight
+    # The mesh is in the object's frame O: the ellipsoid's semi-axes within a millimetre.
+    np.testing.assert_allclose(mesh.extents / 2, ELLIPSOID, atol=1e-3)
