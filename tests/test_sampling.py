@@ -152,7 +152,7 @@ def test_enclosed_goal_fails_within_time_limit():
 
 def test_ompl_log_is_captured(capfd, caplog):
     start, goal = (np.array([0.0, 0.0]), I3), (np.array([0.5, 0.0]), I3)
-    with caplog.at_level(logging.DEBUG, logger="planners.sampling"):
+    with caplog.at_level(logging.DEBUG, logger="drake_dxgrip.planners.sampling"):
         plan_configuration_path(free, start, goal, BOUNDS)
     assert any("RRTConnect" in r.getMessage() for r in caplog.records)
     with ompl_log_captured() as lines:

@@ -1,53 +1,23 @@
-"""Exploration gaits: how the jaws and pads must move for the contacts to sweep the object.
+"""The exploration gait: how the jaws and pads move for the contacts to sweep the object.
 
-Why a gait at all
-    While both pads turn together (equal pad angles ``phi``) the object does not turn relative to
-    the lower (soft-finger) pad about its normal; seen from that pad it only *rolls*, driven by
-    the upper pad's translation relative to it, ``Delta`` (the jaw offset ``d`` along the
-    flange's x axis, expressed in the turned pad frame: ``Delta = Rot(-phi) (d, 0)``).  For a
-    sphere of radius ``r`` the contact on the lower pad is at ``Delta / 2`` and the one on the
-    upper pad at ``-Delta / 2``, so the pad radius bounds ``|Delta| / 2``.  Rolled along a path
-    that stays inside that disk, the contact on the object reaches no farther than about
-    ``|Delta|_max / (2 r)`` from where it started *except through holonomy*: a closed path
-    rotates the object by a net rotation (the ball-and-plate system, Montana's equations with
-    no spin).  A random smooth path inside the disk gains little from that: its loops have
-    random orientations and their net rotations nearly cancel (a 25 mm sphere rolled on a 17 mm
-    disk by smoothed random walks, reflecting circles, polygons or epicycles stays within about
-    40-80 deg of its first contact, coverage at degree 9 about 0.55-0.6, however long).
-
-The figure-eight sweep
-    A figure-eight of two circular lobes of radius ``a`` through the pad centre, traversed with
-    opposite senses, has no net turn about the pad normal (the lobes' holonomies cancel) and a
-    net rotation about an axis in the pad plane, along its long axis: 13 deg for a = 8.5 mm on
-    a 25 mm sphere (9 deg for a = 7.5 mm), to second order ``~ a^3 / r^2``.  Repeated with the
-    same orientation, figure-eights roll the object steadily about that axis, like one straight
-    virtual roll, so the contacts sweep a band of half-width about ``2 a / r`` around a great
-    circle of the object (both contacts, one band); then the orientation turns by 90 deg to
-    sweep across the band's poles.  Between figure-eights the contacts are at the pad centres
-    (``Delta = 0``), where turning both pads turns the whole grasp rigidly: changing the
-    orientation costs no rolling.  On the kinematic model a 15 mm disk gives coverage 0.87 at
-    degree 9 after 1 m of path (10 figure-eights; 0.91-0.99 after 2 m) against 0.55-0.6 for
-    random paths.
-
-What it does not do: vertices and developable parts (the paper's Fig. 16 ``cone_sphere``)
-    The squeeze settles such an object into its narrowest grasp, lying on a cone generator
-    (42.7 mm wide, against 50 mm standing on the apex, for the default 25 mm hemisphere on a
-    45 deg cone).  A line contact leaves one rolling freedom: the object only precesses about
-    its apex, and the upper pad must move 42.7 mm per radian of it, so the jaws' 34 mm offset
-    allows about +-46 deg (+-65 deg of the cone's azimuth); the conical side (K = 0) gives
-    loops no holonomy.  Dragged along the generator it pivots on its apex or rim as the
-    rolling kinematics say (tests/test_station.py), and stood on its apex, circles of constant
-    offset turn it about its axis by holonomy (about 90 deg per second).  But on a vertex the
-    soft-finger model fails: the drag at two horizontally offset contacts has a moment about
-    the pads' normal that a point contact cannot resist, the object slips in spin relative to
-    both pads, and the pose estimate drifts with it (tens of degrees in 20 s).  This gait
-    samples about half of the cone's azimuths in 20 s (benchmarks/bench_exploration.py).
+While both pads turn together the object only rolls relative to the lower (soft-finger) pad,
+driven by the upper pad's translation relative to it, ``Delta = Rot(-phi) (d, 0)`` (``d`` the
+jaw offset, ``phi`` the pad angle); for a sphere the lower contact sits at ``Delta / 2``, so the
+pad radius bounds the path.  Within that disk the contact on the object gets far only through
+holonomy.  A figure-eight of two circular lobes of radius ``a`` through the pad centre,
+traversed with opposite senses, has no net turn about the pad normal (the lobes' holonomies
+cancel) and a net rotation about an axis in the pad plane (to second order ``~ a^3 / r^2``), so
+repeated figure-eights roll the object steadily about that axis and the contacts sweep a band
+around a great circle; between figure-eights the contacts are at the pad centres
+(``Delta = 0``), where turning both pads turns the grasp rigidly and re-orients the next sweep
+at no rolling cost.  Random smooth paths inside the disk gain little: their loops' holonomies
+nearly cancel.  What the gait cannot do (vertices and developable parts, the paper's Fig. 16
+``cone_sphere``) and the figures are in the README and ``benchmarks/bench_exploration.py``.
 
 :class:`ExplorationController` drives the station's external jaw offset and pad inputs with
 this gait.  It knows nothing of the object: the tactile centroids give the contacts, whose
-offset from the sphere's symmetric placement (a non-spherical object's contacts are not
-opposite each other) is estimated on line and added to ``Delta``, so that both contacts stay
-near the pads' centres.  The orientations of the sweeps carry seeded random jitter.
+offset from a sphere's symmetric placement is estimated on line and added to ``Delta``, so that
+both contacts stay near the pads' centres.  The sweeps' orientations carry seeded jitter.
 
 Units are SI (metres, radians, seconds).  Frames: ``F`` the flange (x the offset direction, z
 the lower pad's normal), ``P`` the lower pad's turned frame (``R_FP = Rz(phi)``).
