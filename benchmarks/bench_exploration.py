@@ -24,7 +24,7 @@ RUNS = [
     ("ellipsoid", "explore", None, 0.01),
     ("ellipsoid", "explore_tactile", None, 0.02),
     ("cone_sphere", "explore_cone", None, 0.03),
-    ("cone_sphere", "explore_tactile", "{object: cone_sphere, object_rpy_deg: [90, 0, 0], "
+    ("cone_sphere", "explore_tactile", "{object: cone_sphere, R_FO_rpy_deg: [90, 0, 0], "
                                        "grasp: {initial_separation: 0.0505}}", 0.05),
 ]
 DEGREES = (2, 4, 6, 8)

@@ -2,9 +2,9 @@
 
 Run:  python benchmarks/bench_planner.py [--repeats N] [--peer-budget S]
 
-Problem (models/scenarios/paper_corridor.yaml): an ellipsoid with principal axes 30, 30 and
-20 cm in a corridor 55 cm wide and 25 cm high; start upright with its contact at the origin,
-goal 1 m along the corridor turned a quarter turn about the vertical and tilted 20 degrees
+Problem (paper_corridor, models/scenarios/planning.yaml): an ellipsoid with principal axes
+30, 30 and 20 cm in a corridor 55 cm wide and 25 cm high; start upright with its contact at the
+origin, goal 1 m along the corridor turned a quarter turn about the vertical and tilted 20 degrees
 (roll-pitch-yaw (0, 20, 90) degrees) -- translation and reorientation, with the tilt limited
 to about 42 degrees by the ceiling.  Tolerances: 1 % and 0.1 % of each component's range
 (1 m of corridor: 10 mm / 1 mm; a full turn: 3.6 / 0.36 degrees).
@@ -36,7 +36,7 @@ from ompl_control_peer import solve_with_ompl_control  # noqa: E402
 
 from drake_dxgrip.rolling import resting_pose, roll_on_plane, state_from_pose  # noqa: E402
 
-SCENARIO = ROOT / "models" / "scenarios" / "paper_corridor.yaml"
+SCENARIO = ROOT / "models" / "scenarios" / "planning.yaml"
 TOLERANCES = {"1 %": (0.01, np.radians(3.6)), "0.1 %": (0.001, np.radians(0.36))}
 
 
@@ -45,7 +45,7 @@ def ours(scenario, surface, obstacles, tol, repeats):
     for _ in range(repeats):
         plan = plan_rolling(surface, scenario.start_pose(surface), scenario.goal_pose(surface),
                             obstacles, position_tolerance=tol[0], angle_tolerance=tol[1],
-                            settings=PlannerSettings(time_limit_s=60.0))
+                            settings=PlannerSettings(time_limit=60.0))
         times.append(plan.planning_time_s)
     rolled = roll_on_plane(surface, plan.start_pose, plan.plane_path)
     contact = state_from_pose(surface, rolled.X_PO, resting_tolerance=1e-6).x
@@ -65,7 +65,7 @@ def main():
     parser.add_argument("--peer-budget", type=float, default=10.0)
     parser.add_argument("--peers", default="RRT,EST,KPIECE1")
     args = parser.parse_args()
-    scenario = load_scenario(SCENARIO)
+    scenario = load_scenario(SCENARIO, scenario_name="paper_corridor")
     surface = scenario.make_surface()
     obstacles = scenario.make_obstacles(surface)
 

@@ -36,7 +36,7 @@ CONFIGS = [
 
 def run(text, duration):
     m = measure_roll(load_named_station_scenario("roll_sphere",
-                                                 text=[text, f"duration_s: {duration}"]))
+                                                 text=[text, f"duration: {duration}"]))
     return (m["realtime_rate"], m["pad_shift_m"],
             m["rotation_rad"] / m["expected_rotation_rad"] - 1.0)
 

@@ -23,6 +23,7 @@ Layers, lowest first; a module imports only from its own layer and the ones belo
    notebooks.
 """
 
+import sys as _sys
 from pathlib import Path as _Path
 
 from drake_dxgrip.errors import (
@@ -39,15 +40,43 @@ from drake_dxgrip.errors import (
 
 __version__ = "0.1.0"
 
-# The planners live in the repository's top-level planners/ folder (the design card's layout)
-# and an install maps them to drake_dxgrip.planners, as it maps models/ to drake_dxgrip.models.
-# Imported from a source checkout that no install maps (``python -m drake_dxgrip.cli`` run in
-# the repository after a regular ``pip install .``), find both beside the package.
-_SOURCE_ROOT = _Path(__file__).resolve().parent.parent
-if (not (_Path(__file__).parent / "planners").is_dir()
-        and (_SOURCE_ROOT / "planners" / "__init__.py").is_file()
-        and (_SOURCE_ROOT / "pyproject.toml").is_file()):
-    __path__.append(str(_SOURCE_ROOT))
+
+class _SourceCheckoutFolders:
+    """Finds ``drake_dxgrip.planners`` and ``drake_dxgrip.models`` in a source checkout.
+
+    The planners and the models live in the repository's top-level ``planners/`` and
+    ``models/`` folders (the design card's layout); an install maps them to
+    ``drake_dxgrip.planners`` and ``drake_dxgrip.models`` (pyproject's ``package-dir``).  Where
+    nothing maps them -- this source folder imported instead of the installed package, as
+    ``python -m drake_dxgrip.cli`` does when run in the repository, or an editable install,
+    which maps only packages with an ``__init__.py`` -- this finder, last on ``sys.meta_path``,
+    answers for those two names only (``models`` as a namespace package, as in the wheel).
+    """
+
+    root = _Path(__file__).resolve().parent.parent
+    folders = {"drake_dxgrip.planners": "planners", "drake_dxgrip.models": "models"}
+
+    @classmethod
+    def find_spec(cls, fullname, path=None, target=None):
+        if fullname not in cls.folders:
+            return None
+        import importlib.machinery
+        import importlib.util
+
+        folder = cls.root / cls.folders[fullname]
+        if (folder / "__init__.py").is_file():
+            return importlib.util.spec_from_file_location(
+                fullname, folder / "__init__.py", submodule_search_locations=[str(folder)])
+        if folder.is_dir():
+            spec = importlib.machinery.ModuleSpec(fullname, None, is_package=True)
+            spec.submodule_search_locations = [str(folder)]
+            return spec
+        return None
+
+
+if not any(getattr(f, "__name__", "") == "_SourceCheckoutFolders" for f in _sys.meta_path):
+    _sys.meta_path.append(_SourceCheckoutFolders)
+
 
 __all__ = [
     "ControllerError",

@@ -4,14 +4,21 @@ Subcommands:
 
 - ``dxgrip demo``: roll the paper's ellipsoid on a plane and print the figures that check it
   (geodesics become straight lines, loops give Gauss--Bonnet holonomy); writes a plot.
-- ``dxgrip plan SCENARIO.yaml --out plan.json``: plan a rolling motion among obstacles
-  (``--json`` summary on stdout, ``--plot plan.png``, ``--scenario-text`` YAML merged over
-  the file).
-- ``dxgrip simulate SCENARIO.yaml`` or ``--scenario NAME``: simulate the DxGrip-II station
+- ``dxgrip plan [SCENARIO.yaml] [--scenario NAME] --out plan.json``: plan a rolling motion
+  among obstacles (``--json`` summary on stdout, ``--plot plan.png``, ``--scenario-text`` YAML
+  merged over the scenario).
+- ``dxgrip simulate [SCENARIO.yaml] [--scenario NAME]``: simulate the DxGrip-II station
   (``--object SPEC``, ``--duration``, ``--meshcat``, ``--html out.html``, ``--json``).
-- ``dxgrip explore [--scenario explore|explore_tactile|NAME] [SCENARIO.yaml]``: roll an object
+- ``dxgrip explore [SCENARIO.yaml] [--scenario explore|explore_tactile|NAME]``: roll an object
   between the pads, estimate its pose, fit its shape (``--out recon.npz``, ``--mesh
   recon.obj``, ``--plot``, ``--html``, ``--json``: samples, coverage, accuracy, pose drift).
+
+Scenario names mean the same for the three: ``--scenario NAME`` is an entry of SCENARIO.yaml,
+or, without a file, of the command's file of named scenarios (``models/scenarios/
+planning.yaml`` for ``plan``, ``models/scenarios/station.yaml`` for ``simulate`` and
+``explore``).  Without either, ``simulate`` simulates ``StationScenario()`` and ``explore``
+the entry ``explore``; ``plan`` needs a file, a name or ``--scenario-text``.  Deprecation
+warnings of the scenario loader (old keys, old forms) are printed on stderr.
 """
 
 from __future__ import annotations
@@ -19,9 +26,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from pathlib import Path
 
-from drake_dxgrip.errors import DxGripError
+from drake_dxgrip.errors import DxGripError, ScenarioError
 
 
 def _demo(args) -> int:
@@ -60,34 +68,59 @@ class _Progress:
             print(file=sys.stderr)
 
 
+def _load_scenario(command: str, load):
+    """``load()``, with the warnings it gives (deprecated keys and forms, duplicate keys)
+    printed on stderr, where a command-line user sees them."""
+    from pydrake.common.deprecation import DrakeDeprecationWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            return load()
+        finally:
+            for w in caught:
+                if issubclass(w.category, DrakeDeprecationWarning):  # Drake's, not the user's
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+                else:
+                    print(f"dxgrip {command}: {w.category.__name__}: {w.message}",
+                          file=sys.stderr)
+
+
 def _plan(args) -> int:
     import numpy as np
 
-    from drake_dxgrip.planners.rolling_planner import PlannerSettings, plan_rolling
+    from drake_dxgrip.planners.rolling_planner import plan_rolling
     from drake_dxgrip.planners.scenario import load_scenario
+    from drake_dxgrip.resources import models_path
     from drake_dxgrip.rolling import roll_on_plane
 
-    path = args.scenario
+    path, name = args.scenario_file, args.scenario
     if path and not Path(path).exists() and not path.endswith((".yaml", ".yml")):
-        from drake_dxgrip.resources import models_path
-
-        path = models_path("scenarios", f"{path}.yaml")  # a named scenario
-    scenario = load_scenario(path, text=args.scenario_text)
+        # A bare name as the positional (the form documented before --scenario).
+        if name is not None:
+            raise ScenarioError(f"scenario file '{path}' does not exist (and --scenario "
+                                f"{name} names the scenario)")
+        print(f"dxgrip plan: a scenario name as the scenario file is deprecated: use "
+              f"--scenario {path}", file=sys.stderr)
+        path, name = None, path
+    if path is None and name is not None:
+        path = models_path("scenarios", "planning.yaml")
+    scenario = _load_scenario("plan", lambda: load_scenario(
+        path, text=None if args.scenario_text is None else [("--scenario-text",
+                                                              args.scenario_text)],
+        scenario_name=name))
     surface = scenario.make_surface()
     obstacles = scenario.make_obstacles(surface)
-    settings = PlannerSettings(time_limit_s=scenario.planner.time_limit_s,
-                               seed=scenario.planner.seed,
-                               max_moves=scenario.planner.max_moves)
     progress = _Progress(enabled=not args.quiet)
     try:
         plan = plan_rolling(surface, scenario.start_pose(surface), scenario.goal_pose(surface),
                             obstacles, position_tolerance=scenario.tolerance.position,
-                            angle_tolerance=scenario.tolerance.angle_rad, settings=settings,
-                            progress=progress)
+                            angle_tolerance=scenario.tolerance.angle_rad,
+                            settings=scenario.planner, progress=progress)
     finally:
         progress.close()
     data = plan.to_dict()
-    data["scenario"] = str(args.scenario) if args.scenario else None
+    data["scenario"] = name or (str(path) if path else None)
     data["object"] = repr(surface)
     data["tolerance"] = {"position_m": scenario.tolerance.position,
                          "angle_deg": scenario.tolerance.angle_deg}
@@ -120,20 +153,27 @@ def _plan(args) -> int:
 
 
 def _station_scenario(args, default_name):
-    """The station scenario of a file or a name, with --object, --duration and
-    --scenario-text merged over it."""
+    """The station scenario of ``args``: the entry ``--scenario`` of the scenario file, or of
+    ``models/scenarios/station.yaml`` without a file; the whole file without ``--scenario``;
+    the entry ``default_name`` (or ``StationScenario()`` if None) without either.  --object,
+    --duration and --scenario-text are merged over it, in that order."""
     from drake_dxgrip.scenario import load_named_station_scenario, load_station_scenario
 
     extra = []
     if args.object:
-        extra.append(f"object: {json.dumps(args.object)}")
+        extra.append(("--object", f"object: {json.dumps(args.object)}"))
     if args.duration is not None:
-        extra.append(f"duration_s: {args.duration}")
+        extra.append(("--duration", f"duration: {args.duration!r}"))
     if args.scenario_text:
-        extra.append(args.scenario_text)
+        extra.append(("--scenario-text", args.scenario_text))
+    command = args.command
     if args.scenario_file:
-        return load_station_scenario(args.scenario_file, name=args.scenario, text=extra)
-    return load_named_station_scenario(args.scenario or default_name, text=extra)
+        return _load_scenario(command, lambda: load_station_scenario(
+            args.scenario_file, name=args.scenario, text=extra))
+    name = args.scenario or default_name
+    if name is None:
+        return _load_scenario(command, lambda: load_station_scenario(text=extra))
+    return _load_scenario(command, lambda: load_named_station_scenario(name, text=extra))
 
 
 def _meshcat(args):
@@ -198,7 +238,7 @@ def _explore(args) -> int:
 def _simulate(args) -> int:
     from drake_dxgrip.runs import simulate
 
-    scenario = _station_scenario(args, "Defaults")
+    scenario = _station_scenario(args, None)
     meshcat = _meshcat(args)
     progress = _Progress(enabled=not args.quiet)
     steps = 100
@@ -238,8 +278,9 @@ def _simulate(args) -> int:
 
 def _station_arguments(parser, scenario_help: str, object_help: str) -> None:
     """The arguments ``simulate`` and ``explore`` share."""
-    parser.add_argument("scenario_file", nargs="?", help="station scenario YAML file")
-    parser.add_argument("--scenario", help=scenario_help)
+    parser.add_argument("scenario_file", nargs="?", metavar="SCENARIO_FILE",
+                        help="station scenario YAML file")
+    parser.add_argument("--scenario", metavar="NAME", help=scenario_help)
     parser.add_argument("--object", help=object_help)
     parser.add_argument("--scenario-text", help="YAML merged over the scenario")
     parser.add_argument("--duration", type=float, help="simulated seconds")
@@ -264,25 +305,31 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--json", action="store_true", help="print the summary as JSON")
     demo.set_defaults(func=_demo)
     plan = sub.add_parser("plan", help="plan a rolling motion among obstacles")
-    plan.add_argument("scenario", nargs="?",
-                      help="scenario YAML file, or the name of one in models/scenarios "
-                           "(e.g. paper_corridor)")
-    plan.add_argument("--scenario-text", help="YAML merged over the scenario file")
+    plan.add_argument("scenario_file", nargs="?", metavar="SCENARIO_FILE",
+                      help="planning scenario YAML file")
+    plan.add_argument("--scenario", metavar="NAME",
+                      help="a named scenario of SCENARIO_FILE, or without one of "
+                           "models/scenarios/planning.yaml (e.g. paper_corridor)")
+    plan.add_argument("--scenario-text", help="YAML merged over the scenario")
     plan.add_argument("--out", help="write the plan as JSON here")
     plan.add_argument("--plot", help="write a PNG of the contact paths here")
     plan.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     plan.add_argument("--quiet", action="store_true", help="no progress display")
     plan.set_defaults(func=_plan)
     sim = sub.add_parser("simulate", help="simulate the DxGrip-II station")
-    _station_arguments(sim, "a named scenario (of the file, or of "
-                            "models/scenarios/station.yaml)",
-                       "sphere:R, ellipsoid:A,B,C, cone_sphere, mesh:PATH (m)")
+    _station_arguments(sim, "a named scenario of SCENARIO_FILE, or without one of "
+                            "models/scenarios/station.yaml (default: every field at its "
+                            "default)",
+                       "sphere:R, ellipsoid:A,B,C, cone_sphere, harmonics:C0,C1,..., "
+                       "harmonics:PATH.npz, mesh:PATH (m)")
     sim.set_defaults(func=_simulate)
 
     ex = sub.add_parser("explore", help="explore an object by rolling and reconstruct it")
-    _station_arguments(ex, "a named scenario (default: explore; explore_tactile senses the "
-                           "contacts from the force/torque sensors; explore_cone)",
-                       "sphere:R, ellipsoid:A,B,C, cone_sphere, harmonics:PATH.npz (m)")
+    _station_arguments(ex, "a named scenario of SCENARIO_FILE, or without one of "
+                           "models/scenarios/station.yaml (default: explore; explore_tactile "
+                           "senses the contacts from the force/torque sensors; explore_cone)",
+                       "sphere:R, ellipsoid:A,B,C, cone_sphere, harmonics:C0,C1,..., "
+                       "harmonics:PATH.npz (m)")
     ex.add_argument("--out", help="write the reconstruction (coefficients, settings) .npz")
     ex.add_argument("--mesh", help="write the reconstruction as a mesh in the object's frame")
     ex.add_argument("--plot", help="write a PNG of the samples and the radial error")

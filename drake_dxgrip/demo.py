@@ -138,16 +138,16 @@ def _plan_corridor() -> dict:
     """Plan the paper's corridor problem, then roll the plan to measure its real end."""
     from drake_dxgrip.planners.rolling_planner import plan_rolling
     from drake_dxgrip.planners.sampling import rotation_angle
-    from drake_dxgrip.planners.scenario import load_scenario
-    from drake_dxgrip.resources import models_path
+    from drake_dxgrip.planners.scenario import load_named_scenario
 
-    scenario = load_scenario(models_path("scenarios", "paper_corridor.yaml"))
+    scenario = load_named_scenario("paper_corridor")
     surface = scenario.make_surface()
     goal = scenario.goal_pose(surface)
     plan = plan_rolling(surface, scenario.start_pose(surface), goal,
                         scenario.make_obstacles(surface),
                         position_tolerance=scenario.tolerance.position,
-                        angle_tolerance=scenario.tolerance.angle_rad)
+                        angle_tolerance=scenario.tolerance.angle_rad,
+                        settings=scenario.planner)
     rolled = roll_on_plane(surface, plan.start_pose, plan.plane_path)
     contact = state_from_pose(surface, rolled.X_PO, resting_tolerance=1e-6).x
     return dict(

@@ -1,20 +1,15 @@
-"""Grasped-object models: from a command-line spec to files Drake loads with hydroelastic contact.
+"""The object language: one string names an object everywhere (scenario files of every kind and
+``--object``), and becomes
 
-An object is given as text (``--object SPEC``, see :func:`parse_object_spec`) and becomes
-
+- an :class:`ObjectSpec` (:func:`parse_object_spec`: ``sphere:R``, ``ellipsoid:A,B,C``,
+  ``cone_sphere[:R,H,ALPHA_DEG]``, ``harmonics:C0,C1,...`` or ``harmonics:PATH.npz``,
+  ``mesh:PATH``);
 - an analytic surface of :mod:`drake_dxgrip.geometry` when there is one
   (:func:`object_surface`: sphere, ellipsoid, spherical harmonics);
-- a watertight, outward triangle mesh in its object frame O (:func:`object_mesh`);
-- an SDFormat model with one link ``object`` whose collision geometry is *compliant
-  hydroelastic* (:func:`write_object_sdf`, :func:`AddObject`).
+- a watertight, outward triangle mesh in its object frame O (:func:`object_mesh`), checked to
+  be star-shaped about O's origin.
 
-Why tetrahedral files: Drake (measured with 1.51.1) silently replaces a compliant-hydroelastic
-``Mesh`` loaded from an ``.obj`` by its convex hull, so a non-convex object needs a tetrahedral
-``.vtk`` volume mesh.  Every object here is star-shaped about the origin of O, and is
-tetrahedralised from there: one tetrahedron per surface triangle with the origin as apex
-(:func:`write_tetrahedral_vtk`).  Drake then builds the pressure field from the tetrahedra:
-zero on the surface, the hydroelastic modulus at the single interior vertex, linear in between.
-Spheres and ellipsoids use Drake's own compliant primitives instead.
+The model files Drake loads are :mod:`drake_dxgrip.object_models`'.
 
 The paper's Fig. 16 object (``cone_sphere``)
 --------------------------------------------
@@ -85,12 +80,13 @@ class ObjectSpec:
     parameters : tuple of float
         ``sphere``: ``(r,)``; ``ellipsoid``: semi-axes ``(a, b, c)`` along O's x, y, z;
         ``cone_sphere``: ``(R, h, alpha)`` (metres, metres, radians; see the module docstring);
-        empty for ``harmonics`` and ``mesh``.
+        ``harmonics`` given inline: its coefficients ``f_lm`` (metres, ordered ``l*l + l + m``,
+        as :class:`~drake_dxgrip.geometry.SphericalHarmonicSurface`; ``(degree + 1)**2`` of
+        them); empty for ``harmonics`` from a file and for ``mesh``.
     path : pathlib.Path or None
-        ``harmonics``: an ``.npz`` file with an array ``coefficients`` (metres, ordered
-        ``l*l + l + m``, as :class:`~drake_dxgrip.geometry.SphericalHarmonicSurface`);
-        ``mesh``: a watertight mesh file trimesh can load (metres), star-shaped about its
-        volume centroid.
+        ``harmonics`` from a file: an ``.npz`` file with an array ``coefficients`` (as the
+        inline ones); ``mesh``: a watertight mesh file trimesh can load (metres), star-shaped
+        about its volume centroid.
     """
 
     kind: str
@@ -109,6 +105,13 @@ class ObjectSpec:
         if self.kind == "cone_sphere" and not params:
             params = CONE_SPHERE_DEFAULT
         object.__setattr__(self, "parameters", params)
+        if self.kind == "harmonics" and params:
+            _check_coefficients(params)
+            if self.path is not None:
+                raise ObjectModelError(
+                    f"harmonics takes its coefficients or a file, not both: got "
+                    f"{len(params)} coefficients and path {str(self.path)!r}")
+            return
         names = _NUMBERS.get(self.kind, ())
         if len(params) != len(names):
             raise ObjectModelError(
@@ -133,7 +136,7 @@ class ObjectSpec:
                     f"in metres (did you mean {x / 1000:.4g}?)")
         if self.kind in ("harmonics", "mesh"):
             if self.path is None:
-                raise ObjectModelError(f"{self.kind} needs a file: '{self.kind}:PATH'")
+                raise ObjectModelError(_needs_a_file(self.kind))
             path = Path(self.path).expanduser()
             if not path.is_file():
                 raise ObjectModelError(f"{self.kind} file {str(path)!r} does not exist")
@@ -145,6 +148,8 @@ class ObjectSpec:
         """The spec as text that :func:`parse_object_spec` reads back."""
         if self.path is not None:
             return f"{self.kind}:{self.path}"
+        if self.kind == "harmonics":  # every digit: the surface must be the same one
+            return "harmonics:" + ",".join(repr(x) for x in self.parameters)
         values = list(self.parameters)
         if self.kind == "cone_sphere":
             values[2] = math.degrees(values[2])
@@ -152,11 +157,18 @@ class ObjectSpec:
 
 
 def parse_object_spec(text: str) -> ObjectSpec:
-    """Read an object spec from text.
+    """Read an object spec from text: the one object language of scenarios and ``--object``.
 
     Forms (lengths in metres): ``sphere:R``, ``ellipsoid:A,B,C`` (semi-axes along O's x, y, z),
     ``cone_sphere`` (the paper's Fig. 16 object, defaults :data:`CONE_SPHERE_DEFAULT`) or
-    ``cone_sphere:R,H,ALPHA_DEG``, ``harmonics:PATH.npz``, ``mesh:PATH``.
+    ``cone_sphere:R,H,ALPHA_DEG``, ``harmonics:C0,C1,...`` or ``harmonics:PATH.npz``,
+    ``mesh:PATH``.
+
+    ``harmonics:`` takes the coefficients ``f_lm`` of the radius (metres, ordered
+    ``l*l + l + m``: 1, 4, 9, 16, ... of them; a sphere of radius r is ``harmonics:R0`` with
+    ``R0 = r sqrt(4 pi)``) or an ``.npz`` file holding them as the array ``coefficients``.
+    The two are told apart by the text: when every comma-separated item reads as a number it
+    is the coefficients, otherwise a path (write ``./1`` for a file named ``1``).
 
     Raises
     ------
@@ -172,10 +184,14 @@ def parse_object_spec(text: str) -> ObjectSpec:
     if kind not in OBJECT_KINDS:
         raise ObjectModelError(
             f"unknown object kind {kind!r} in {text!r}; use sphere:R, ellipsoid:A,B,C, "
-            "cone_sphere, harmonics:PATH.npz or mesh:PATH (metres)")
+            "cone_sphere, harmonics:C0,C1,..., harmonics:PATH.npz or mesh:PATH (metres)")
     if kind in ("harmonics", "mesh"):
         if not rest:
-            raise ObjectModelError(f"{kind} needs a file: '{kind}:PATH', got {text!r}")
+            raise ObjectModelError(f"{_needs_a_file(kind)}, got {text!r}")
+        if kind == "harmonics":
+            coefficients = _numbers_or_none(rest)
+            if coefficients is not None:
+                return ObjectSpec(kind, tuple(coefficients))
         return ObjectSpec(kind, path=Path(rest))
     numbers = []
     for item in (rest.split(",") if rest else []):
@@ -190,6 +206,40 @@ def parse_object_spec(text: str) -> ObjectSpec:
                 f"in {text!r}")
         numbers[2] = math.radians(numbers[2])
     return ObjectSpec(kind, tuple(numbers))
+
+
+def _needs_a_file(kind: str) -> str:
+    if kind == "harmonics":
+        return "harmonics needs a file or its coefficients: 'harmonics:PATH.npz' or " \
+               "'harmonics:C0,C1,...'"
+    return f"{kind} needs a file: '{kind}:PATH'"
+
+
+def _numbers_or_none(text: str) -> list[float] | None:
+    """The numbers of a comma-separated list, or None if an item is not a number."""
+    try:
+        return [float(item) for item in text.split(",")]
+    except ValueError:
+        return None
+
+
+def _check_coefficients(coefficients) -> None:
+    """Raise ObjectModelError unless ``coefficients`` are (degree + 1)**2 finite numbers with
+    a plausible mean radius ``f_00 / sqrt(4 pi)`` (metres)."""
+    n = len(coefficients)
+    degree = math.isqrt(n) - 1
+    if (degree + 1) ** 2 != n:
+        raise ObjectModelError(
+            f"harmonics takes (degree + 1)**2 coefficients (1, 4, 9, 16, ...), got {n}")
+    bad = [x for x in coefficients if not math.isfinite(x)]
+    if bad:
+        raise ObjectModelError(f"harmonics coefficients must be finite, got {bad[0]!r}")
+    mean_radius = coefficients[0] / math.sqrt(4.0 * math.pi)
+    if mean_radius > MAX_OBJECT_SIZE:
+        raise ObjectModelError(
+            f"harmonics mean radius f_00 / sqrt(4 pi) = {mean_radius:.4g} m is larger than "
+            f"{MAX_OBJECT_SIZE} m; coefficients are in metres (did you mean "
+            f"{coefficients[0] / 1000:.4g} for f_00?)")
 
 
 def _as_spec(spec) -> ObjectSpec:
@@ -227,11 +277,15 @@ def object_surface(spec) -> Surface | None:
     if spec.kind == "ellipsoid":
         return Ellipsoid(*spec.parameters)
     if spec.kind == "harmonics":
-        coefficients = _load_coefficients(spec.path)
+        if spec.path is None:
+            coefficients, what = np.asarray(spec.parameters, dtype=float), "harmonics"
+        else:
+            coefficients = _load_coefficients(spec.path)
+            what = f"harmonics file {str(spec.path)!r}"
         try:
             return SphericalHarmonicSurface(coefficients)
         except GeometryError as exc:
-            raise ObjectModelError(f"harmonics file {str(spec.path)!r}: {exc}") from exc
+            raise ObjectModelError(f"{what}: {exc}") from exc
     return None
 
 

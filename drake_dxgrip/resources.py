@@ -21,7 +21,7 @@ def models_root() -> Path:
 
 def models_path(*parts: str) -> Path:
     """Path of a file under ``models/``, e.g. ``models_path("scenarios",
-    "paper_corridor.yaml")``; raises :class:`DxGripError` if it does not exist."""
+    "planning.yaml")``; raises :class:`DxGripError` if it does not exist."""
     path = models_root().joinpath(*parts)
     if not path.exists():
         raise DxGripError(f"no model file {'/'.join(parts)!r} under {models_root()}")

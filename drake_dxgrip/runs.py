@@ -131,7 +131,7 @@ def simulate(scenario: StationScenario, meshcat=None, *, record: bool = False,
 
     wall = time.perf_counter()
     with _Recording(meshcat if record else None):
-        advance(simulator, scenario.duration_s, progress=progress, after_chunk=check_lost)
+        advance(simulator, scenario.duration, progress=progress, after_chunk=check_lost)
     wall = time.perf_counter() - wall
     return SimulationResult(
         sim_time=context.get_time(), wall_time=wall,
@@ -147,7 +147,7 @@ def measure_roll(scenario: StationScenario) -> dict:
     happened), the sphere's rotation (rad) and ``d / (2 r)``, and the real-time rate.
 
     The rotation and ``d`` are taken from ``task.times[0] - 0.05`` s (grasped, before the
-    shift) to ``duration_s``.
+    shift) to ``duration``.
     """
     spec = parse_object_spec(scenario.object)
     if spec.kind != "sphere" or not scenario.task.times:
@@ -164,7 +164,7 @@ def measure_roll(scenario: StationScenario) -> dict:
     wall = time.perf_counter()
     simulator.AdvanceTo(scenario.task.times[0] - 0.05)
     a = poses()
-    simulator.AdvanceTo(scenario.duration_s)
+    simulator.AdvanceTo(scenario.duration)
     wall = time.perf_counter() - wall
     b = poses()
     d = float(np.linalg.norm((b[1].translation() - a[1].translation())
@@ -172,7 +172,7 @@ def measure_roll(scenario: StationScenario) -> dict:
     angle = float((a[0].rotation().inverse() @ b[0].rotation()).ToAngleAxis().angle())
     return {"pad_shift_m": d, "rotation_rad": angle,
             "expected_rotation_rad": d / (2.0 * spec.parameters[0]),
-            "realtime_rate": scenario.duration_s / wall}
+            "realtime_rate": scenario.duration / wall}
 
 
 
@@ -243,7 +243,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     Parameters
     ----------
     scenario : StationScenario
-        Its ``exploration`` settings are used; ``duration`` overrides ``duration_s``.
+        Its ``exploration`` settings are used; ``duration`` overrides ``scenario.duration``.
     meshcat : Meshcat, optional
     progress : callable(done_s, total_s), optional
 
@@ -252,7 +252,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     ExplorationResult
     """
     e = scenario.exploration
-    total = float(scenario.duration_s if duration is None else duration)
+    total = float(scenario.duration if duration is None else duration)
     if not total > e.start_time:
         raise ExplorationError(f"duration {total} s must exceed the exploration's start "
                                f"{e.start_time} s")

@@ -1,12 +1,21 @@
 """The DxGrip-II station scenario: typed dataclasses that nest Drake's own config structs,
-loaded from YAML (a file, then texts merged over it) and checked field by field."""
+loaded from YAML (a file or one named entry of it, then texts merged over it) by
+:func:`drake_dxgrip.yaml_loading.load_typed`, the loader of every scenario kind, and checked
+field by field; every problem is a :class:`~drake_dxgrip.errors.ScenarioError` naming the
+field.  The comment on each dataclass field is its YAML documentation; the YAML rules (units,
+pose keys, the object language, merging) are in :mod:`drake_dxgrip.yaml_loading`.  The named
+scenarios are in ``models/scenarios/station.yaml`` (``dxgrip simulate --scenario NAME``).
+
+Deprecated keys, still read with a :class:`DeprecationWarning` naming the new one:
+``duration_s`` (now ``duration``), ``object_rpy_deg`` (``R_FO_rpy_deg``) and
+``flange_rpy_deg`` (``R_WF_rpy_deg``).
+"""
 
 # No ``from __future__ import annotations``: yaml_load_typed reads field types at run time.
 
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.visualization import VisualizationConfig
@@ -16,12 +25,19 @@ from drake_dxgrip.objects import parse_object_spec
 from drake_dxgrip.reconstruction import check_regularization, check_weighting
 from drake_dxgrip.resources import models_path
 from drake_dxgrip.systems.controllers import GraspForceParams
+from drake_dxgrip.yaml_loading import load_typed, named_entries, renamed_attribute
+
+#: Deprecated keys of the station scenario and their new names.
+RENAMED_KEYS = {
+    "duration_s": "duration",
+    "object_rpy_deg": "R_FO_rpy_deg",
+    "flange_rpy_deg": "R_WF_rpy_deg",
+}
 
 
 def _default_plant_config():
-    # 3 ms steps: with the pads' 8 mm meshes and a rigid object the station then runs at about
-    # 3x real time while a rolled sphere turns within 1.1 % of d / (2 r) (measured in
-    # benchmarks/bench_station.py; 1 ms is 0.4x at 0.4 %).
+    # 3 ms steps: the speed/accuracy trade-off against 1 ms is benchmarks/bench_station.py's
+    # table (README, "Simulating DxGrip-II in Drake").
     return MultibodyPlantConfig(
         time_step=3e-3,
         discrete_contact_approximation="sap",
@@ -98,25 +114,26 @@ class StationScenario:
     simulator_config: SimulatorConfig = field(default_factory=SimulatorConfig)
     # Meshcat visualization (used when a Meshcat is given).
     visualization: VisualizationConfig = field(default_factory=VisualizationConfig)
-    # The object: sphere:R, ellipsoid:A,B,C, cone_sphere, harmonics:PATH.npz, mesh:PATH (m).
+    # The object (metres): sphere:R, ellipsoid:A,B,C, cone_sphere[:R,H,ALPHA_DEG],
+    # harmonics:C0,C1,... (coefficients inline), harmonics:PATH.npz or mesh:PATH.
     object: str = "sphere:0.025"
     # Object mass, kg.
     object_mass: float = 0.1
     # Edge length of the object's hydroelastic mesh (Drake's mesh_resolution_hint), metres;
-    # coarser is faster (contact cost grows with the contact surface's faces): 6 mm keeps a
-    # 5 cm sphere's roll within about 1 % of the kinematics at about 3x real time.  None:
-    # a sixth of the object's bounding radius.
+    # coarser is faster (contact cost grows with the contact surface's faces; the trade-off is
+    # benchmarks/bench_station.py's table).  None: a sixth of the object's bounding radius.
     object_resolution_hint: float | None = 0.006
     # The object's hydroelastic model: "rigid" (the default: only the rubber pads deform, as
     # with a plastic or metal part, and contact against a rigid surface mesh is cheaper) or
     # "compliant" (10 MPa).
     object_compliance: str = "rigid"
-    # Object orientation at the start (Drake RollPitchYaw of R_FO, degrees), centred
-    # between the pads.
-    object_rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    # Flange orientation in the world (RollPitchYaw, degrees).  [90, 0, 0] turns the jaw
-    # normals horizontal, so that friction, not the lower pad, holds the object up.
-    flange_rpy_deg: list[float] = field(default_factory=lambda: [90.0, 0.0, 0.0])
+    # The object's orientation R_FO in the flange frame F at the start, as Drake RollPitchYaw
+    # [roll, pitch, yaw] in degrees; the object starts centred between the pads.
+    R_FO_rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # The flange's orientation R_WF in the world (RollPitchYaw, degrees; the flange sits at the
+    # world origin).  [90, 0, 0] turns the jaw normals horizontal, so that friction, not the
+    # lower pad, holds the object up.
+    R_WF_rpy_deg: list[float] = field(default_factory=lambda: [90.0, 0.0, 0.0])
     # Grasp-force regulation (guarded closing, then the grasp force).
     grasp: GraspForceParams = field(default_factory=GraspForceParams)
     # Jaw offset and pad-angle knots.
@@ -124,37 +141,55 @@ class StationScenario:
     # Force/torque sensor noise and bias.
     ft_sensor: ForceTorqueSpec = field(default_factory=ForceTorqueSpec)
     # Simulated time, seconds.
-    duration_s: float = 2.0
+    duration: float = 2.0
     # Exploration and reconstruction (dxgrip explore).
     exploration: ExplorationSpec = field(default_factory=ExplorationSpec)
 
+    # Deprecated attribute names (the loader renames the YAML keys).
+    duration_s = renamed_attribute("StationScenario", "duration_s", "duration")
+    object_rpy_deg = renamed_attribute("StationScenario", "object_rpy_deg", "R_FO_rpy_deg")
+    flange_rpy_deg = renamed_attribute("StationScenario", "flange_rpy_deg", "R_WF_rpy_deg")
+
 
 def load_station_scenario(filename=None, *, name=None, text=None) -> StationScenario:
-    """Load a :class:`StationScenario` from a YAML file (optionally the entry ``name`` of a file
-    of named scenarios) and/or YAML texts (a string or a list, applied in order) merged over
-    it, as Drake's hardware_sim does; errors name the field."""
-    scenario = StationScenario()
-    texts = [text] if isinstance(text, str) else list(text or [])
-    try:
-        if filename is not None:
-            scenario = yaml_load_typed(schema=StationScenario, filename=str(filename),
-                                       child_name=name, defaults=scenario)
-        for layer in texts:
-            if layer:
-                scenario = yaml_load_typed(schema=StationScenario, data=layer,
-                                           defaults=scenario)
-    except (RuntimeError, ValueError, TypeError, AssertionError) as exc:
-        where = f"scenario {name!r} of {filename}" if name else (filename or "scenario text")
-        raise ScenarioError(f"{where}: {exc}") from exc
+    """Load and check a :class:`StationScenario`.
+
+    Parameters
+    ----------
+    filename : str or Path, optional
+        A YAML file; without one the layers merge over ``StationScenario()``.
+    name : str, optional
+        Read the scenario from this top-level key of the file (a file of named scenarios).
+    text : str or sequence of (str or (str, str)), optional
+        YAML texts merged over it in order, as Drake's hardware_sim does; an item
+        ``(name, text)`` is called ``name`` in messages.
+
+    Returns
+    -------
+    StationScenario
+
+    Raises
+    ------
+    ScenarioError
+        Unreadable files, invalid YAML, unknown keys, wrong types, impossible values; the
+        message names the field.
+
+    Warns
+    -----
+    DeprecationWarning
+        For a deprecated key (see the module docstring), naming the new one.
+    """
+    if filename is None and name is not None:
+        raise ScenarioError(f"scenario name {name!r} needs a scenario file")
+    scenario = load_typed(StationScenario, filename=filename, child_name=name, texts=text,
+                          renamed_keys=RENAMED_KEYS)
     validate_station_scenario(scenario)
     return scenario
 
 
 def named_station_scenarios() -> list:
     """Names of the scenarios in ``models/scenarios/station.yaml``."""
-    from pydrake.common.yaml import yaml_load
-
-    return list(yaml_load(filename=str(models_path("scenarios", "station.yaml"))).keys())
+    return named_entries(models_path("scenarios", "station.yaml"))
 
 
 def load_named_station_scenario(name: str, text=None) -> StationScenario:
@@ -177,11 +212,14 @@ def validate_station_scenario(s: StationScenario) -> None:
     if not s.object_mass > 0:
         raise ScenarioError(f"scenario field 'object_mass' must be positive kg, got "
                             f"{s.object_mass}")
-    if not s.duration_s > 0:
-        raise ScenarioError(f"scenario field 'duration_s' must be positive, got {s.duration_s}")
-    for key in ("object_rpy_deg", "flange_rpy_deg"):
-        if len(getattr(s, key)) != 3:
-            raise ScenarioError(f"scenario field '{key}' needs 3 angles, got {getattr(s, key)}")
+    if not s.duration > 0:
+        raise ScenarioError(f"scenario field 'duration' must be a positive number of seconds, "
+                            f"got {s.duration}")
+    for key in ("R_FO_rpy_deg", "R_WF_rpy_deg"):
+        angles = getattr(s, key)
+        if len(angles) != 3 or not all(np.isfinite(angles)):
+            raise ScenarioError(f"scenario field '{key}' needs 3 finite angles [roll, pitch, "
+                                f"yaw] in degrees, got {angles}")
     t = s.task
     n = len(t.times)
     for key in ("offset", "upper_pad", "lower_pad"):

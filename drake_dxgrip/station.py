@@ -5,7 +5,7 @@ Drake Diagram (:func:`MakeDxGripStation`), and the exploration diagram around it
 :func:`MakeDxGripStation` builds, from a :class:`StationScenario`, a Diagram holding
 
 - the MultibodyPlant (discrete, SAP) and SceneGraph of the gripper (``models/dxgrip2.sdf``,
-  flange welded at ``flange_rpy_deg``) and a free object (:mod:`drake_dxgrip.objects`);
+  flange welded at ``R_WF_rpy_deg``) and a free object (:mod:`drake_dxgrip.objects`);
 - a :class:`~drake_dxgrip.sensors.ForceTorqueSensor` and an
   :class:`~drake_dxgrip.sensors.IntrinsicTactileSensor` per jaw, tared for the weight of the
   pad side (constant: the jaws never turn);
@@ -94,7 +94,7 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     parser = Parser(plant)
-    X_WF = RigidTransform(RollPitchYaw(np.radians(scenario.flange_rpy_deg)), np.zeros(3))
+    X_WF = RigidTransform(RollPitchYaw(np.radians(scenario.R_WF_rpy_deg)), np.zeros(3))
     gripper = AddDxGrip(plant, parser, X_WF)
     # Start at the grasp controller's initial separation and the task's initial offset, so
     # that nothing moves (or loads the sensors) before the controller does.
@@ -105,7 +105,10 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
         plant.GetJointByName(f"{side}_jaw_joint", gripper).set_default_angle(-q)
     if object_directory is None:
         # The object's model files must outlive the build (Meshcat reads the meshes when it
-        # first draws them): the directory lives as long as the Diagram and goes with it.
+        # first draws them): the directory lives as long as the Diagram and goes with it
+        # (weakref.finalize below).  pydrake 1.51 never collects a Diagram that holds Python
+        # LeafSystems (measured; cf. drake #22515), so today that is when the interpreter
+        # exits (finalize runs at exit too); pass object_directory to manage the files yourself.
         directory = Path(tempfile.mkdtemp(prefix="dxgrip_object_"))
         owned = directory
     else:
@@ -124,7 +127,7 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
     q_u = plant.GetJointByName("upper_crank_joint", gripper).get_default_angle()
     q_l = plant.GetJointByName("lower_crank_joint", gripper).get_default_angle()
     p_FPu, p_FPl = jaw_positions(q_u, q_l)
-    X_FO = RigidTransform(RollPitchYaw(np.radians(scenario.object_rpy_deg)),
+    X_FO = RigidTransform(RollPitchYaw(np.radians(scenario.R_FO_rpy_deg)),
                           0.5 * (p_FPu + p_FPl))
     plant.SetDefaultFloatingBaseBodyPose(object_body, X_WF @ X_FO)
 
@@ -221,6 +224,7 @@ def AddShapeReconstructor(builder, station, sink=None, *, use_tactile: bool = Fa
     the plant's time step)."""
     plant = station.GetSubsystemByName("plant")
     options.setdefault("period", plant.time_step() or 3e-3)
+    options.setdefault("scene_graph", station.GetSubsystemByName("scene_graph"))
     recon = builder.AddNamedSystem("reconstructor", ShapeReconstructor(
         plant, sink, use_tactile=use_tactile, **options))
     builder.Connect(station.GetOutputPort("plant.state"), recon.get_state_input_port())

@@ -27,6 +27,7 @@ from drake_dxgrip.planners.local import plan_local
 from drake_dxgrip.planners.loops import plane_map
 from drake_dxgrip.planners.obstacles import Obstacles
 from drake_dxgrip.planners.sampling import plan_configuration_path, rotation_angle
+from drake_dxgrip.planners.scenario import PlannerSpec
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_dxgrip.errors import GeometryError, PlanningError, RollingError
@@ -42,15 +43,12 @@ from drake_dxgrip.rolling import (
 
 
 @dataclass
-class PlannerSettings:
-    """Knobs of :func:`plan_rolling` (SI units)."""
+class PlannerSettings(PlannerSpec):
+    """Knobs of :func:`plan_rolling` (SI units): the scenario's budget (the
+    :class:`~drake_dxgrip.planners.scenario.PlannerSpec` fields ``time_limit`` in seconds,
+    ``seed``, ``max_moves``) and the planner's tuning, which scenarios leave at these
+    defaults."""
 
-    #: Wall-clock budget for the whole plan, seconds.
-    time_limit_s: float = 10.0
-    #: Seed of the sampling-based planner.
-    seed: int = 0
-    #: Budget of elementary moves (plane segments) for the whole plan.
-    max_moves: int = 20_000
     #: Largest contact travel between waypoints of the configuration path, metres.
     waypoint_step_m: float = 0.35
     #: Largest orientation change between waypoints, radians.
@@ -140,19 +138,23 @@ def plan_rolling(
     *,
     position_tolerance: float,
     angle_tolerance: float,
-    settings: PlannerSettings | None = None,
+    settings: PlannerSpec | None = None,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> RollingPlan:
     """Plan a rolling motion of ``surface`` from ``X_PO_start`` to ``X_PO_goal`` among
     ``obstacles``: the final contact point within ``position_tolerance`` metres of the goal's
     and the orientation within ``angle_tolerance`` radians (geodesic angle on SO(3)).
 
-    ``progress(done, total, message)`` is called as pieces are planned.  Raises
-    :class:`PlanningError` naming the cause and the numbers: start or goal in collision, an
-    object that fits the corridor in no orientation, no collision-free path, a tolerance
-    beyond the move budget, or the time limit.
+    ``settings`` is the budget: a scenario's ``planner`` (a
+    :class:`~drake_dxgrip.planners.scenario.PlannerSpec`, the tuning at the
+    :class:`PlannerSettings` defaults) or a :class:`PlannerSettings` (budget and tuning);
+    default ``PlannerSettings()``.  ``progress(done, total, message)`` is called as pieces are
+    planned.  Raises :class:`PlanningError` naming the cause and the numbers: start or goal in
+    collision, an object that fits the corridor in no orientation, no collision-free path, a
+    tolerance beyond the move budget, or the time limit.
     """
-    settings = settings or PlannerSettings()
+    budget = PlannerSettings() if settings is None else settings
+    tuning = budget if isinstance(budget, PlannerSettings) else PlannerSettings()
     t0 = time.perf_counter()
     if not (position_tolerance > 0 and angle_tolerance > 0):
         raise PlanningError(
@@ -181,14 +183,14 @@ def plan_rolling(
     bounds = _xy_bounds(obstacles, start.x, goal.x, 2.0 * surface.bounding_radius)
     if progress:
         progress(0, 1, "sampling a collision-free configuration path")
-    remaining = settings.time_limit_s - (time.perf_counter() - t0)
+    remaining = budget.time_limit - (time.perf_counter() - t0)
     waypoints = plan_configuration_path(
         is_valid, (start.x, R_s), (goal.x, R_g), bounds,
-        time_limit=max(0.05, min(0.5 * remaining, 2.0)), seed=settings.seed,
-        resolution=0.005, max_waypoint_step=(settings.waypoint_step_m,
-                                             settings.waypoint_step_rad),
+        time_limit=max(0.05, min(0.5 * remaining, 2.0)), seed=budget.seed,
+        resolution=0.005, max_waypoint_step=(tuning.waypoint_step_m,
+                                             tuning.waypoint_step_rad),
     )
-    rho0 = settings.loop_size_m or 0.5 * surface.inner_radius
+    rho0 = tuning.loop_size_m or 0.5 * surface.inner_radius
     state, pieces, paths, bound = start, [], [start.x[None]], 0
     total = len(waypoints) - 1
     for j in range(1, total + 1):
@@ -196,21 +198,21 @@ def plan_rolling(
         target = goal if last else state_from_pose(
             surface, resting_pose(surface, *waypoints[j]), resting_tolerance=1e-6)
         tol_p = position_tolerance if last else max(position_tolerance,
-                                                    settings.waypoint_position_tolerance_m)
+                                                    tuning.waypoint_position_tolerance_m)
         tol_a = angle_tolerance if last else max(angle_tolerance,
-                                                 settings.waypoint_angle_tolerance_rad)
+                                                 tuning.waypoint_angle_tolerance_rad)
         rho, piece, blocked = rho0, None, None
-        for _ in range(settings.max_shrink + 1):
-            if time.perf_counter() - t0 > settings.time_limit_s:
+        for _ in range(tuning.max_shrink + 1):
+            if time.perf_counter() - t0 > budget.time_limit:
                 raise PlanningError(
-                    f"planning exceeded its time limit of {settings.time_limit_s:g} s at "
+                    f"planning exceeded its time limit of {budget.time_limit:g} s at "
                     f"waypoint {j} of {total}"
                 )
             try:
                 piece = plan_local(surface, state, target, position_tolerance=tol_p,
                                    angle_tolerance=tol_a, rho_max=rho,
-                                   max_moves=settings.max_moves - bound)
-                blocked = _piece_collision(surface, obstacles, piece, state, settings.rtol)
+                                   max_moves=budget.max_moves - bound)
+                blocked = _piece_collision(surface, obstacles, piece, state, tuning.rtol)
             except (GeometryError, RollingError) as exc:
                 blocked = str(exc)
             if blocked is None:
@@ -223,10 +225,10 @@ def plan_rolling(
                 f"to {2 * rho * 1e3:.3g} mm: {blocked}"
             )
         bound += piece.move_bound
-        if bound > settings.max_moves:
+        if bound > budget.max_moves:
             raise PlanningError(
                 f"the plan needs up to {bound} elementary moves by waypoint {j} of {total}, "
-                f"over the budget of {settings.max_moves}"
+                f"over the budget of {budget.max_moves}"
             )
         state = piece.predicted
         pieces.append(piece)

@@ -3,11 +3,12 @@
 A scenario says which object rolls (its surface), what it must avoid (a corridor, boxes, a
 workspace disk for the contact point), where it starts and where it must arrive (a contact
 point on the floor and an orientation), how close is close enough, and the planner's budget.
-It is loaded with Drake's :func:`pydrake.common.yaml.yaml_load_typed` -- a file first, then an
-inline text merged over it, like Drake's ``hardware_sim --scenario_text`` -- and checked field
-by field; every problem is a :class:`~drake_dxgrip.errors.ScenarioError` naming the field::
+It is loaded with :func:`drake_dxgrip.yaml_loading.load_typed`, the loader of every scenario
+kind -- a file (or one named entry of it) first, then texts merged over it, like Drake's
+``hardware_sim --scenario_text`` -- and checked field by field; every problem is a
+:class:`~drake_dxgrip.errors.ScenarioError` naming the field::
 
-    object: {ellipsoid: [0.15, 0.15, 0.10]}
+    object: ellipsoid:0.15,0.15,0.10
     obstacles:
       corridor: {width: 0.55, height: 0.25}
       boxes: [{center: [0.5, 0.2, 0.05], size: [0.1, 0.1, 0.1]}]
@@ -15,78 +16,68 @@ by field; every problem is a :class:`~drake_dxgrip.errors.ScenarioError` naming 
     start: {contact: [0.0, 0.0], rpy_deg: [0, 0, 0]}
     goal: {contact: [1.0, 0.0], rpy_deg: [0, 20, 90]}
     tolerance: {position: 0.005, angle_deg: 1.0}
-    planner: {time_limit_s: 10.0, seed: 0, max_moves: 20000}
+    planner: {time_limit: 10.0, seed: 0, max_moves: 20000}
+
+The object is the object language of :func:`drake_dxgrip.objects.parse_object_spec`, as in the
+station scenario and ``--object``; the planner needs an analytic surface: ``sphere:R``,
+``ellipsoid:A,B,C``, ``harmonics:C0,C1,...`` or ``harmonics:PATH.npz``.  The named scenarios
+of the repository are in ``models/scenarios/planning.yaml`` (:func:`load_named_scenario`).
 
 Frames: P is the plane (world) frame, its xy-plane the floor on which the object rolls, z up;
 O is the object frame of the surface.  The comment on each dataclass field below is that
-field's YAML documentation.
+field's YAML documentation; the YAML rules (units, pose keys, merging, deprecated keys) are in
+:mod:`drake_dxgrip.yaml_loading`.
 
-Merging (:func:`load_scenario`): mappings merge key by key and lists are replaced, as in
-Drake's YAML loader, except that an ``object`` given by a later layer replaces the object of
-the earlier one (so ``--text "object: {sphere: 0.05}"`` turns an ellipsoid scenario into a
-sphere scenario instead of setting two object kinds).
+Deprecated forms, still read with a :class:`DeprecationWarning` that says what to write:
+``object`` as a mapping (``{ellipsoid: [a, b, c]}``, ``{sphere: r}``,
+``{harmonics: {coefficients: [...]}}``) and ``planner.time_limit_s`` (now ``time_limit``).
 """
 
 # No ``from __future__ import annotations`` here: yaml_load_typed reads the field types from
 # the dataclass fields at run time and does not resolve string annotations.
 
-import dataclasses
 import math
-import types
-import typing
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
-from pydrake.common.yaml import yaml_load_data, yaml_load_typed
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from drake_dxgrip.errors import GeometryError, ScenarioError
+from drake_dxgrip.errors import ObjectModelError, ScenarioError
+from drake_dxgrip.objects import object_surface, parse_object_spec
+from drake_dxgrip.resources import models_path
+from drake_dxgrip.rolling import resting_pose
+from drake_dxgrip.yaml_loading import (
+    check_structure,
+    load_typed,
+    named_entries,
+    renamed_attribute,
+    warn_deprecated,
+)
 
 __all__ = [
     "BoxSpec",
     "CorridorSpec",
-    "HarmonicsSpec",
-    "ObjectSpec",
     "ObstaclesSpec",
     "PlannerSpec",
     "PlanningScenario",
     "PoseSpec",
     "ToleranceSpec",
     "WorkspaceSpec",
+    "load_named_scenario",
     "load_scenario",
-    "resting_pose",
+    "named_scenarios",
 ]
+
+#: Object kinds the planner can roll: those with an analytic surface.
+PLANNABLE_KINDS = ("sphere", "ellipsoid", "harmonics")
+
+#: Deprecated keys of the planning scenario and their new names.
+RENAMED_KEYS = {"planner.time_limit_s": "planner.time_limit"}
 
 
 # -- schema -----------------------------------------------------------------------------------
-
-
-@dataclass
-class HarmonicsSpec:
-    """A spherical-harmonic surface ``rho(d) = sum_lm f_lm Y_lm(d)`` (metres)."""
-
-    # The coefficients f_lm of the radius in metres, ordered by l*l + l + m (see
-    # drake_dxgrip.geometry.harmonics): (degree + 1)**2 of them, e.g. 1, 4, 9, 16, ...
-    # A sphere of radius r is [r * sqrt(4 pi)].
-    coefficients: list[float] = field(default_factory=list)
-
-
-@dataclass
-class ObjectSpec:
-    """The rolling object; exactly one of the fields is set."""
-
-    # A sphere: its radius in metres.
-    sphere: float | None = None
-
-    # A triaxial ellipsoid: its semi-axes [a, b, c] in metres along O's x, y, z.
-    ellipsoid: list[float] | None = None
-
-    # A star-shaped surface given by spherical harmonics of its radius.
-    harmonics: HarmonicsSpec | None = None
 
 
 @dataclass
@@ -152,6 +143,11 @@ class PoseSpec:
         """``R_PO`` of this pose."""
         return RotationMatrix(RollPitchYaw(np.deg2rad(np.asarray(self.rpy_deg, dtype=float))))
 
+    def pose(self, surface) -> RigidTransform:
+        """``X_PO`` of ``surface`` resting on the floor z = 0 at ``contact`` with orientation
+        :meth:`rotation` (:func:`drake_dxgrip.rolling.resting_pose`)."""
+        return resting_pose(surface, self.contact, self.rotation())
+
 
 @dataclass
 class ToleranceSpec:
@@ -171,10 +167,12 @@ class ToleranceSpec:
 
 @dataclass
 class PlannerSpec:
-    """The planner's budget."""
+    """The planner's budget; :func:`drake_dxgrip.planners.rolling_planner.plan_rolling` takes
+    it as it is (its :class:`~drake_dxgrip.planners.rolling_planner.PlannerSettings` add the
+    tuning knobs)."""
 
     # Wall-clock time limit of a planning query, seconds.
-    time_limit_s: float = 10.0
+    time_limit: float = 10.0
 
     # Seed of the planner's random number generator (an integer >= 0).
     seed: int = 0
@@ -182,14 +180,18 @@ class PlannerSpec:
     # Largest number of rolling moves the planner may try (an integer >= 1).
     max_moves: int = 20000
 
+    # Deprecated attribute name (the loader renames the YAML key).
+    time_limit_s = renamed_attribute("PlannerSpec", "time_limit_s", "time_limit")
+
 
 @dataclass
 class PlanningScenario:
     """A planning problem: object, obstacles, start and goal, tolerances, planner budget."""
 
-    # The rolling object (required): {sphere: r}, {ellipsoid: [a, b, c]} or
-    # {harmonics: {coefficients: [...]}}.
-    object: ObjectSpec = field(default_factory=ObjectSpec)
+    # The rolling object (required), an object spec with an analytic surface (metres):
+    # sphere:R, ellipsoid:A,B,C (semi-axes along O's x, y, z), harmonics:C0,C1,... (the
+    # coefficients of the radius, (degree + 1)**2 of them) or harmonics:PATH.npz.
+    object: str = ""
 
     # The obstacles (optional; default none).
     obstacles: ObstaclesSpec = field(default_factory=ObstaclesSpec)
@@ -208,7 +210,8 @@ class PlanningScenario:
 
     # -- derived objects ---------------------------------------------------------------------
     def make_surface(self):
-        """The object's :mod:`drake_dxgrip.geometry` surface (metres, frame O).
+        """The object's :mod:`drake_dxgrip.geometry` surface (metres, frame O), from
+        :func:`drake_dxgrip.objects.object_surface`.
 
         Returns
         -------
@@ -217,24 +220,16 @@ class PlanningScenario:
         Raises
         ------
         ScenarioError
-            If the surface cannot be built (e.g. harmonics with a non-positive radius).
+            If the object has no analytic surface (``cone_sphere``, ``mesh``) or it cannot be
+            built (e.g. harmonics with a non-positive radius, an unreadable file).
         """
-        from drake_dxgrip.geometry import Ellipsoid, Sphere, SphericalHarmonicSurface
-
-        spec = self.object
         try:
-            if spec.sphere is not None:
-                return Sphere(spec.sphere)
-            if spec.ellipsoid is not None:
-                return Ellipsoid(*spec.ellipsoid)
-            if spec.harmonics is not None:
-                return SphericalHarmonicSurface(spec.harmonics.coefficients)
-        except GeometryError as e:
-            kind = _object_kinds(spec)[0]
-            raise ScenarioError(
-                f"scenario field 'object.{kind}' is not a valid surface: {e}"
-            ) from e
-        raise ScenarioError(_object_kind_message(spec))
+            surface = object_surface(self.object)
+        except ObjectModelError as e:
+            raise ScenarioError(f"scenario field 'object' is not a valid surface: {e}") from e
+        if surface is None:
+            raise ScenarioError(_not_plannable(self.object))
+        return surface
 
     def make_obstacles(self, surface=None):
         """The :class:`planners.obstacles.Obstacles` of this scenario for ``surface``
@@ -248,40 +243,14 @@ class PlanningScenario:
         """``X_PO`` of the start: the object resting on the floor z = 0 at ``start.contact``
         with orientation ``start.rpy_deg`` (``surface`` default :meth:`make_surface`)."""
         surface = self.make_surface() if surface is None else surface
-        return resting_pose(surface, self.start.contact, self.start.rpy_deg)
+        return self.start.pose(surface)
 
     def goal_pose(self, surface=None) -> RigidTransform:
         """``X_PO`` of the goal, like :meth:`start_pose`."""
         if self.goal is None:
             raise ScenarioError("scenario field 'goal' is required")
         surface = self.make_surface() if surface is None else surface
-        return resting_pose(surface, self.goal.contact, self.goal.rpy_deg)
-
-
-def resting_pose(surface, contact_xy, rpy_deg) -> RigidTransform:
-    """The pose ``X_PO`` of ``surface`` resting on the floor z = 0 of P.
-
-    Parameters
-    ----------
-    surface : drake_dxgrip.geometry.Surface
-    contact_xy : (2,) float
-        The contact point on the floor, metres in P.
-    rpy_deg : (3,) float
-        ``R_PO`` as Drake RollPitchYaw, degrees.
-
-    Returns
-    -------
-    RigidTransform
-        ``X_PO`` with ``R_PO = RotationMatrix(RollPitchYaw(rpy))`` and ``p_PO`` such that the
-        lowest surface point, ``surface.support_point(R_PO^T [0, 0, -1])``, sits at
-        ``[cx, cy, 0]``.
-    """
-    R_PO = RotationMatrix(RollPitchYaw(np.deg2rad(np.asarray(rpy_deg, dtype=float))))
-    R = R_PO.matrix()
-    p_OC = surface.support_point(R.T @ np.array([0.0, 0.0, -1.0]))  # lowest point, in O
-    cx, cy = (float(c) for c in contact_xy)
-    p_PO = np.array([cx, cy, 0.0]) - R @ p_OC
-    return RigidTransform(R_PO, p_PO)
+        return self.goal.pose(surface)
 
 
 # -- loading ----------------------------------------------------------------------------------
@@ -299,9 +268,10 @@ def load_scenario(
     ----------
     path : str or Path, optional
         A YAML file.
-    text : str or sequence of str, optional
+    text : str or sequence of (str or (str, str)), optional
         YAML text merged over the file (or read alone): mappings merge key by key, lists and
-        a given ``object`` replace what was there.  Several texts merge in order.
+        strings (the ``object``) replace what was there.  Several texts merge in order; an
+        item ``(name, text)`` is called ``name`` in messages.
     scenario_name : str, optional
         Read the scenario from this top-level key of the file (files holding several
         scenarios); ignored for ``text``.
@@ -321,208 +291,99 @@ def load_scenario(
     UserWarning
         For a key repeated in one mapping of one document: YAML readers keep the last one
         silently (merge separate texts instead: ``text=[base, override]``).
+    DeprecationWarning
+        For the deprecated forms (see the module docstring), saying what to write instead.
     """
     if path is None and text is None:
         raise ScenarioError("load_scenario needs a scenario file path, a scenario text, or both")
-    scenario = PlanningScenario()
-    if path is not None:
-        path = Path(path)
-        try:
-            file_text = path.read_text(encoding="utf-8")
-        except OSError as e:
-            raise ScenarioError(f"cannot read scenario file '{path}': {e}") from e
-        raw = _parse(file_text, f"scenario file '{path}'")
-        if scenario_name is not None:
-            if not isinstance(raw, Mapping) or scenario_name not in raw:
-                names = sorted(raw) if isinstance(raw, Mapping) else []
-                raise ScenarioError(
-                    f"scenario file '{path}' has no scenario named '{scenario_name}' "
-                    f"(top-level keys: {', '.join(map(str, names)) or 'none'})"
-                )
-        if file_text.strip():
-            scenario = _merge_layer(
-                scenario, raw, f"scenario file '{path}'",
-                dict(data=file_text, child_name=scenario_name),
-            )
-    texts = [text] if isinstance(text, str) else list(text or ())
-    for k, layer in enumerate(texts):
-        if not layer.strip():
-            continue
-        source = "scenario text" if len(texts) == 1 else f"scenario text {k}"
-        raw = _parse(layer, source)
-        scenario = _merge_layer(scenario, raw, source, dict(data=layer))
+    if path is None and scenario_name is not None:
+        raise ScenarioError(f"scenario name '{scenario_name}' needs a scenario file")
+    scenario = load_typed(PlanningScenario, filename=path, child_name=scenario_name, texts=text,
+                          renamed_keys=RENAMED_KEYS, upgrade=_upgrade_object)
     _validate(scenario)
     return scenario
 
 
-def _parse(text: str, source: str):
-    """The raw YAML data of ``text`` (Drake's reader), warning of duplicate keys (which YAML
-    readers resolve silently to the last one)."""
-    try:
-        _check_duplicate_keys(yaml.compose(text, Loader=yaml.SafeLoader), source)
-        return yaml_load_data(text)
-    except yaml.YAMLError as e:
-        raise ScenarioError(f"{source} is not valid YAML: {e}") from e
+def named_scenarios() -> list[str]:
+    """Names of the scenarios in ``models/scenarios/planning.yaml``."""
+    return named_entries(models_path("scenarios", "planning.yaml"))
 
 
-def _check_duplicate_keys(node, source: str) -> None:
-    if isinstance(node, yaml.MappingNode):
-        seen = {}
-        for key, value in node.value:
-            if isinstance(key, yaml.ScalarNode):
-                if key.value in seen:
-                    warnings.warn(
-                        f"duplicate key '{key.value}' on lines {seen[key.value] + 1} and "
-                        f"{key.start_mark.line + 1} of the {source}: the last one is used",
-                        stacklevel=4,
-                    )
-                seen[key.value] = key.start_mark.line
-            _check_duplicate_keys(value, source)
-    elif isinstance(node, yaml.SequenceNode):
-        for item in node.value:
-            _check_duplicate_keys(item, source)
+def load_named_scenario(name: str, text=None) -> PlanningScenario:
+    """A scenario of ``models/scenarios/planning.yaml`` by name, with ``text`` merged over it
+    (as :func:`load_scenario`)."""
+    names = named_scenarios()
+    if name not in names:
+        raise ScenarioError(f"no planning scenario named {name!r}; the named ones are {names}")
+    return load_scenario(models_path("scenarios", "planning.yaml"), text=text,
+                         scenario_name=name)
 
 
-def _merge_layer(scenario, raw, source, load_args) -> PlanningScenario:
-    """Merge one YAML document (``raw``, already parsed) over ``scenario``."""
-    if load_args.get("child_name") is not None:
-        raw = raw[load_args["child_name"]]
-    if raw is None:  # an empty document
-        return scenario
-    if not isinstance(raw, Mapping):
+# -- the deprecated mapping form of the object -------------------------------------------------
+
+
+@dataclass
+class _HarmonicsMapping:
+    # The coefficients f_lm of the radius in metres, ordered by l*l + l + m.
+    coefficients: list[float] = field(default_factory=list)
+
+
+@dataclass
+class _ObjectMapping:
+    """The object as a mapping (deprecated): exactly one of the fields is set."""
+
+    sphere: float | None = None
+    ellipsoid: list[float] | None = None
+    harmonics: _HarmonicsMapping | None = None
+
+
+def _upgrade_object(raw: dict, source: str) -> dict:
+    """Rewrite a deprecated ``object`` mapping of one layer as the object spec string, with a
+    DeprecationWarning that gives the line to write."""
+    value = raw.get("object")
+    if not isinstance(value, Mapping):
+        return raw
+    check_structure(value, _ObjectMapping, "object", source)
+    kinds = [k for k in ("sphere", "ellipsoid", "harmonics") if value.get(k) is not None]
+    if len(kinds) != 1:
+        got = " and ".join(f"'{k}'" for k in kinds) if kinds else "none"
         raise ScenarioError(
-            f"{source}: a scenario must be a YAML mapping (key: value lines), got "
-            f"{_yaml_kind(raw)} {raw!r}"
-        )
-    # Drake's loader reports unknown keys and wrong types without the path to the field (and
-    # some only as a bare ValueError from float()); check the structure first, with paths.
-    _check_structure(raw, PlanningScenario, "", source)
-    if isinstance(raw.get("object"), Mapping):
-        scenario = dataclasses.replace(scenario, object=ObjectSpec())
-    try:
-        return yaml_load_typed(schema=PlanningScenario, defaults=scenario, **load_args)
-    except Exception as e:  # anything the structural check did not foresee
-        raise ScenarioError(f"{source}: {type(e).__name__}: {e}") from e
-
-
-def _yaml_kind(value) -> str:
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, (int, float)):
-        return "a number"
-    if isinstance(value, str):
-        return "a string"
-    if isinstance(value, Mapping):
-        return "a mapping"
-    if isinstance(value, list):
-        return "a list"
-    return type(value).__name__
-
-
-def _optional_inner(schema):
-    """``T`` if ``schema`` is ``T | None``, else None."""
-    if typing.get_origin(schema) in (typing.Union, types.UnionType):
-        args = typing.get_args(schema)
-        if len(args) == 2 and args[1] is type(None):
-            return args[0]
-    return None
-
-
-def _field_name(path: str, key) -> str:
-    return f"{path}.{key}" if path else str(key)
-
-
-def _check_structure(raw, schema, path: str, source: str) -> None:
-    """Raise ScenarioError naming the field for the first mismatch between the raw YAML data
-    and the dataclass schema, accepting exactly what Drake's yaml_load_typed converts: ints
-    for floats, integral floats for ints, and numeric strings (PyYAML reads ``1e-3`` as a
-    string) for both; never booleans for numbers."""
-    where = f"'{path}'" if path else "the scenario"
-    inner = _optional_inner(schema)
-    if inner is not None:
-        if raw is None:
-            return
-        schema = inner
-    if dataclasses.is_dataclass(schema):
-        names = [f.name for f in dataclasses.fields(schema)]
-        if not isinstance(raw, Mapping):
+            "scenario field 'object' must set exactly one of 'sphere' (radius, m), 'ellipsoid' "
+            f"([a, b, c] semi-axes, m) or 'harmonics' ({{coefficients: [...]}}); got {got} "
+            f"(in {source})")
+    (kind,) = kinds
+    if kind == "sphere":
+        r = float(value["sphere"])
+        _positive("object.sphere", r, "a positive radius in metres")
+        spec = f"sphere:{r!r}"
+    elif kind == "ellipsoid":
+        axes = [float(a) for a in value["ellipsoid"]]
+        if len(axes) != 3 or not all(_finite(a) and a > 0 for a in axes):
             raise ScenarioError(
-                f"scenario field {where} must be a mapping with keys among "
-                f"{', '.join(names)}; got {_yaml_kind(raw)} {raw!r} (in {source})"
-            )
-        field_types = {f.name: f.type for f in dataclasses.fields(schema)}
-        for key, value in raw.items():
-            if key == "_tag":  # Drake's loader turns a YAML tag (!Name) into this key
-                raise ScenarioError(
-                    f"YAML tag '{value}' is not allowed on {where} (in {source})"
-                )
-            if key not in field_types:
-                raise ScenarioError(
-                    f"unknown key '{key}' in {where} (known keys: {', '.join(names)}) "
-                    f"(in {source})"
-                )
-            _check_structure(value, field_types[key], _field_name(path, key), source)
-        return
-    if typing.get_origin(schema) is list:
-        (item,) = typing.get_args(schema)
-        if not isinstance(raw, list):
+                "scenario field 'object.ellipsoid' must be a list of 3 positive semi-axes "
+                f"[a, b, c] in metres, got {axes!r}")
+        spec = "ellipsoid:" + ",".join(repr(a) for a in axes)
+    else:
+        coefficients = [float(c) for c in (value["harmonics"] or {}).get("coefficients", [])]
+        n = len(coefficients)
+        degree = math.isqrt(n) - 1 if n else -1
+        if n == 0 or (degree + 1) ** 2 != n or not all(_finite(c) for c in coefficients):
             raise ScenarioError(
-                f"scenario field {where} must be a list, got {_yaml_kind(raw)} {raw!r} "
-                f"(in {source})"
-            )
-        for i, value in enumerate(raw):
-            _check_structure(value, item, f"{path}[{i}]", source)
-        return
-    if schema in (float, int):
-        ok = False
-        if isinstance(raw, bool):
-            ok = False
-        elif schema is float and isinstance(raw, (int, float)):
-            ok = True
-        elif schema is int and isinstance(raw, int):
-            ok = True
-        elif schema is int and isinstance(raw, float):
-            ok = raw.is_integer()
-        elif isinstance(raw, str):
-            try:
-                schema(raw)
-                ok = True
-            except ValueError:
-                ok = False
-        if not ok:
-            what = "a number" if schema is float else "an integer"
-            raise ScenarioError(
-                f"scenario field {where} must be {what}, got {_yaml_kind(raw)} {raw!r} "
-                f"(in {source})"
-            )
-        return
-    if schema is str:
-        if not isinstance(raw, str):
-            raise ScenarioError(
-                f"scenario field {where} must be a string, got {_yaml_kind(raw)} {raw!r} "
-                f"(in {source})"
-            )
-        return
-    raise AssertionError(f"schema type {schema!r} of '{path}' is not handled")  # pragma: no cover
+                "scenario field 'object.harmonics.coefficients' must be (degree + 1)**2 finite "
+                f"numbers (1, 4, 9, 16, ...) in metres, got {n}: {coefficients!r}")
+        spec = "harmonics:" + ",".join(repr(c) for c in coefficients)
+    warn_deprecated(f"scenario field 'object' as a mapping is deprecated: write the object "
+                    f"spec, 'object: {spec}' (in {source})")
+    return {**raw, "object": spec}
 
 
 # -- value checks -----------------------------------------------------------------------------
 
 
-def _object_kinds(spec: ObjectSpec) -> list[str]:
-    names = ("sphere", "ellipsoid", "harmonics")
-    return [name for name in names if getattr(spec, name) is not None]
-
-
-def _object_kind_message(spec: ObjectSpec) -> str:
-    kinds = _object_kinds(spec)
-    got = " and ".join(f"'{k}'" for k in kinds) if kinds else "none"
-    return (
-        "scenario field 'object' must set exactly one of 'sphere' (radius, m), 'ellipsoid' "
-        f"([a, b, c] semi-axes, m) or 'harmonics' ({{coefficients: [...]}}); got {got}"
-    )
+def _not_plannable(text: str) -> str:
+    return (f"scenario field 'object' is {text!r}, which has no analytic surface to plan on; "
+            "the planner takes sphere:R, ellipsoid:A,B,C, harmonics:C0,C1,... or "
+            "harmonics:PATH.npz (cone_sphere and mesh objects can be simulated, not planned)")
 
 
 def _finite(x) -> bool:
@@ -547,26 +408,16 @@ def _vector(name: str, value, n: int, what: str) -> None:
 
 def _validate(s: PlanningScenario) -> None:
     """Check the values of a loaded scenario; raise ScenarioError naming the field."""
-    obj = s.object
-    if len(_object_kinds(obj)) != 1:
-        raise ScenarioError(_object_kind_message(obj))
-    if obj.sphere is not None:
-        _positive("object.sphere", obj.sphere, "a positive radius in metres")
-    if obj.ellipsoid is not None:
-        if len(obj.ellipsoid) != 3 or not all(_finite(a) and a > 0 for a in obj.ellipsoid):
-            raise ScenarioError(
-                "scenario field 'object.ellipsoid' must be a list of 3 positive semi-axes "
-                f"[a, b, c] in metres, got {obj.ellipsoid!r}"
-            )
-    if obj.harmonics is not None:
-        coefficients = obj.harmonics.coefficients
-        n = len(coefficients)
-        degree = math.isqrt(n) - 1 if n else -1
-        if n == 0 or (degree + 1) ** 2 != n or not all(_finite(c) for c in coefficients):
-            raise ScenarioError(
-                "scenario field 'object.harmonics.coefficients' must be (degree + 1)**2 finite "
-                f"numbers (1, 4, 9, 16, ...) in metres, got {n}: {coefficients!r}"
-            )
+    if not s.object:
+        raise ScenarioError(
+            "scenario field 'object' is required: sphere:R, ellipsoid:A,B,C, "
+            "harmonics:C0,C1,... or harmonics:PATH.npz (metres)")
+    try:
+        spec = parse_object_spec(s.object)
+    except ObjectModelError as e:
+        raise ScenarioError(f"scenario field 'object': {e}") from e
+    if spec.kind not in PLANNABLE_KINDS:
+        raise ScenarioError(_not_plannable(s.object))
 
     obs = s.obstacles
     if obs.corridor is not None:
@@ -601,7 +452,7 @@ def _validate(s: PlanningScenario) -> None:
             "scenario field 'tolerance.angle_deg' must be at most 180 degrees (the largest "
             f"angle between two orientations), got {s.tolerance.angle_deg!r}"
         )
-    _positive("planner.time_limit_s", s.planner.time_limit_s, "a positive number of seconds")
+    _positive("planner.time_limit", s.planner.time_limit, "a positive number of seconds")
     if s.planner.seed < 0:
         raise ScenarioError(
             f"scenario field 'planner.seed' must be an integer >= 0, got {s.planner.seed!r}"

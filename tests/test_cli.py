@@ -2,6 +2,7 @@
 (``main(argv)``: exit code, stdout, stderr): demo, plan, simulate, explore and their errors."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ import trimesh
 from drake_dxgrip.cli import main
 
 ELLIPSOID = (0.03, 0.025, 0.022)  # the explore scenario's object, semi-axes in metres
+TEST_SCENARIOS = Path(__file__).resolve().parent / "scenarios.yaml"  # Defaults, OneOfEverything
 
 
 def dxgrip(capsys, *argv):
@@ -51,7 +53,7 @@ def test_bad_arguments_get_the_usage(capsys):
 
 def test_plan_writes_plan_json_summary_and_plot(tmp_path, capsys):
     scenario = tmp_path / "s.yaml"
-    scenario.write_text("object: {sphere: 0.05}\n"
+    scenario.write_text("object: sphere:0.05\n"
                         "goal: {contact: [0.1, 0.03], rpy_deg: [0, 30, 0]}\n"
                         "tolerance: {position: 0.002, angle_deg: 0.5}\n")
     out, plot = tmp_path / "plan.json", tmp_path / "plan.png"
@@ -73,6 +75,80 @@ def test_plan_writes_plan_json_summary_and_plot(tmp_path, capsys):
     assert rc == 2 and "tolerance.position" in err
 
 
+def test_plan_takes_a_named_scenario_of_a_file_or_of_planning_yaml(tmp_path, capsys):
+    scenarios = tmp_path / "mine.yaml"
+    scenarios.write_text("near:\n  object: sphere:0.05\n  goal: {contact: [0.05, 0.0]}\n"
+                         "far:\n  object: sphere:0.05\n  goal: {contact: [0.3, 0.0]}\n")
+    out = tmp_path / "plan.json"
+    rc, stdout, err = dxgrip(capsys, "plan", scenarios, "--scenario", "near", "--json",
+                             "--quiet", "--out", out)
+    assert rc == 0, err
+    assert json.loads(out.read_text())["scenario"] == "near"
+    assert json.loads(stdout)["position_error_m"] <= 0.005
+    # Without a file, NAME is an entry of models/scenarios/planning.yaml; the scenario text is
+    # merged over it (here refused: nothing is planned).
+    rc, _, err = dxgrip(capsys, "plan", "--scenario", "paper_corridor", "--scenario-text",
+                        "tolerance: {position: -1}", "--quiet")
+    assert rc == 2
+    assert ("scenario field 'tolerance.position' must be a positive number of metres, got "
+            "-1.0") in err
+    rc, _, err = dxgrip(capsys, "plan", "--scenario", "corridor", "--quiet")
+    assert rc == 2 and "has no scenario named 'corridor' (top-level keys: paper_corridor)" in err
+    rc, _, err = dxgrip(capsys, "plan", scenarios, "--scenario", "middle", "--quiet")
+    assert rc == 2 and "has no scenario named 'middle' (top-level keys: far, near)" in err
+    rc, _, err = dxgrip(capsys, "plan", "--quiet")
+    assert rc == 2 and "needs a scenario file path, a scenario text, or both" in err
+
+
+def test_plan_with_a_bare_scenario_name_still_works_with_a_deprecation_note(capsys):
+    rc, _, err = dxgrip(capsys, "plan", "paper_corridor", "--scenario-text",
+                        "tolerance: {position: -1}", "--quiet")
+    assert rc == 2 and "'tolerance.position'" in err  # paper_corridor was loaded
+    assert err.splitlines()[0] == ("dxgrip plan: a scenario name as the scenario file is "
+                                   "deprecated: use --scenario paper_corridor")
+    rc, _, err = dxgrip(capsys, "plan", "paper_corridor", "--scenario", "paper_corridor")
+    assert rc == 2 and "scenario file 'paper_corridor' does not exist" in err
+
+
+def test_plan_shows_the_deprecations_of_an_old_scenario_file(tmp_path, capsys):
+    old = tmp_path / "old.yaml"
+    old.write_text("object: {sphere: 0.05}\ngoal: {contact: [0.05, 0.0]}\n"
+                   "planner: {time_limit_s: 5.0}\n")
+    rc, stdout, err = dxgrip(capsys, "plan", old, "--json", "--quiet")
+    assert rc == 0, err
+    assert ("dxgrip plan: DeprecationWarning: scenario field 'object' as a mapping is deprecated: "
+            "write the object spec, 'object: sphere:0.05'") in err
+    assert ("dxgrip plan: DeprecationWarning: scenario key 'planner.time_limit_s' is deprecated: "
+            "write 'planner.time_limit'") in err
+    assert json.loads(stdout)["object"] == "Sphere(radius=0.05)"
+
+
+def test_simulate_without_a_scenario_simulates_the_defaults(capsys):
+    rc, out, err = dxgrip(capsys, "simulate", "--duration", "0.05", "--json", "--quiet")
+    assert rc == 0, err
+    summary = json.loads(out)
+    assert summary["scenario"] == "Defaults" and summary["object"] == "sphere:0.025"
+    assert summary["sim_time_s"] == pytest.approx(0.05)
+
+
+def test_simulate_takes_a_named_scenario_of_a_file(capsys):
+    rc, out, err = dxgrip(capsys, "simulate", TEST_SCENARIOS, "--scenario", "OneOfEverything",
+                          "--duration", "0.05", "--json", "--quiet")
+    assert rc == 0, err
+    assert json.loads(out)["object"] == "ellipsoid:0.03,0.025,0.02"
+    rc, _, err = dxgrip(capsys, "simulate", "--scenario", "OneOfEverything", "--quiet")
+    assert rc == 2 and "no station scenario named 'OneOfEverything'" in err
+
+
+def test_simulate_shows_the_deprecation_of_an_old_key(capsys):
+    rc, out, err = dxgrip(capsys, "simulate", "--scenario", "hold_sphere", "--scenario-text",
+                          "duration_s: 0.05", "--json", "--quiet")
+    assert rc == 0, err
+    assert json.loads(out)["sim_time_s"] == pytest.approx(0.05)
+    assert ("dxgrip simulate: DeprecationWarning: scenario key 'duration_s' is deprecated: "
+            "write 'duration' (same value and units) (in --scenario-text)") in err
+
+
 def test_simulate_prints_the_summary_and_writes_a_replay(tmp_path, capsys):
     html = tmp_path / "replay.html"
     rc, out, err = dxgrip(capsys, "simulate", "--scenario", "roll_sphere", "--object",
@@ -90,7 +166,9 @@ def test_simulate_prints_the_summary_and_writes_a_replay(tmp_path, capsys):
     assert html.stat().st_size > 100_000
     rc, _, err = dxgrip(capsys, "simulate", "--scenario", "hold_sphere", "--scenario-text",
                         "object_mas: 1")
-    assert rc == 2 and "object_mas" in err
+    assert rc == 2
+    assert "unknown key 'object_mas' in the scenario (known keys: plant_config" in err
+    assert err.rstrip().endswith("(in --scenario-text)")
 
 
 def test_explore_reports_too_little_coverage_and_keeps_the_samples(tmp_path, capsys):
@@ -139,7 +217,7 @@ def test_explore_reports_a_lost_grasp_and_fits_the_samples_taken(tmp_path, capsy
     npz, html = tmp_path / "recon.npz", tmp_path / "explore.html"
     rc, out, err = dxgrip(capsys, "explore", "--duration", "8", "--json", "--quiet", "--out", npz,
                "--html", str(html), "--mesh", str(tmp_path / "recon.obj"),
-               "--scenario-text", "{object_rpy_deg: [90, 0, 0], grasp: "
+               "--scenario-text", "{R_FO_rpy_deg: [90, 0, 0], grasp: "
                "{initial_separation: 0.0505, min_separation: 0.047}}")
     summary = json.loads(out)
     assert rc == 0

@@ -1,4 +1,5 @@
-"""Surfaces, charts and geodesics against closed forms and independent computations."""
+"""Surfaces, charts and geodesics against closed forms and independent computations; the
+rotation exponential and the Fibonacci lattice of directions."""
 
 import numpy as np
 import pytest
@@ -16,6 +17,8 @@ from drake_dxgrip.geometry import (
     geodesics,
 )
 from drake_dxgrip.geometry.harmonics import n_coefficients
+from drake_dxgrip.geometry.lattice import fibonacci_directions
+from drake_dxgrip.geometry.rotations import exp_so3
 
 Y00 = 1.0 / np.sqrt(4.0 * np.pi)
 
@@ -325,3 +328,14 @@ def test_float_and_array_jets_agree_in_every_kind_of_chart(surface):
                 assert np.allclose([np.broadcast_to(c, u.shape)[i] for c in a], f, atol=1e-14)
     geo = surface.local_geometry(3, u, v)
     assert np.allclose(geo.p, surface.point(3, u, v))
+
+
+def test_exp_so3_and_fibonacci_directions():
+    w = np.array([0.3, -0.2, 0.5])
+    R = exp_so3(w, 0.7)
+    np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(R @ w, w, atol=1e-12)
+    assert np.arccos((np.trace(R) - 1) / 2) == pytest.approx(np.linalg.norm(w) * 0.7)
+    d = fibonacci_directions(2000)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
+    assert np.linalg.norm(d.mean(axis=0)) < 1e-3  # spread evenly

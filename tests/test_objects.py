@@ -155,7 +155,10 @@ def test_parse_accepts_the_forms(tmp_path):
     trimesh.creation.icosphere(2, radius=0.02).export(tmp_path / "m.obj")
     mesh = parse_object_spec(f"mesh:{tmp_path / 'm.obj'}")
     assert mesh.kind == "mesh" and mesh.path.name == "m.obj"
-    for s in (spec, default, custom, harmonics, mesh):  # the text form reads back
+    inline = parse_object_spec("harmonics: 0.0886, 0, -1e-3, 0")
+    assert inline.kind == "harmonics" and inline.path is None
+    assert inline.parameters == (0.0886, 0.0, -0.001, 0.0)
+    for s in (spec, default, custom, harmonics, mesh, inline):  # the text form reads back
         assert parse_object_spec(str(s)).kind == s.kind
         assert parse_object_spec(str(s)).parameters == pytest.approx(s.parameters, rel=1e-11)
         assert parse_object_spec(str(s)).path == s.path
@@ -178,7 +181,15 @@ def test_parse_accepts_the_forms(tmp_path):
         ("cone_sphere:0.02,0.03,45", "apex must lie inside the sphere"),
         ("cone_sphere:0.02,0.01,95", "below 90 deg"),
         ("mesh:/no/such/object.obj", "mesh file '/no/such/object.obj' does not exist"),
-        ("harmonics:", "needs a file"),
+        ("harmonics:", "harmonics needs a file or its coefficients: 'harmonics:PATH.npz' or "
+                       "'harmonics:C0,C1,...', got 'harmonics:'"),
+        ("harmonics:0.1,0.2", "harmonics takes (degree + 1)**2 coefficients (1, 4, 9, 16, ...), "
+                              "got 2"),
+        ("harmonics:0.1,inf,0,0", "harmonics coefficients must be finite, got inf"),
+        ("harmonics:88.6", "harmonics mean radius f_00 / sqrt(4 pi) = 24.99 m is larger than "
+                           "1.0 m; coefficients are in metres (did you mean 0.0886 for f_00?)"),
+        # Not every item a number: a path.
+        ("harmonics:0.1,c.npz", "harmonics file '0.1,c.npz' does not exist"),
     ],
 )
 def test_parse_refuses_bad_specs(text, message):
@@ -205,6 +216,27 @@ def test_object_surface_is_the_analytic_one(tmp_path):
     (tmp_path / "junk.npz").write_text("not numbers")
     with pytest.raises(ObjectModelError, match="is not an .npz archive"):
         object_surface(f"harmonics:{tmp_path / 'junk.npz'}")
+
+
+def test_inline_harmonics_are_the_npz_ones(tmp_path):
+    coefficients = peanut_coefficients()
+    coefficients[3] = math.pi * 1e-3  # every digit must survive the text
+    np.savez(tmp_path / "c.npz", coefficients=coefficients)
+    text = "harmonics:" + ",".join(repr(float(c)) for c in coefficients)
+    inline, from_file = parse_object_spec(text), parse_object_spec(f"harmonics:{tmp_path}/c.npz")
+    assert str(inline) == text and parse_object_spec(str(inline)) == inline
+    a, b = object_surface(inline), object_surface(from_file)
+    np.testing.assert_array_equal(a.coefficients, b.coefficients)
+    d = np.array([[0.6, 0.0, 0.8], [0.0, -1.0, 0.0]])
+    np.testing.assert_array_equal(a.radial(d, 0), b.radial(d, 0))
+    mesh_a, mesh_b = object_mesh(inline, 0.004), object_mesh(from_file, 0.004)
+    np.testing.assert_array_equal(mesh_a.vertices, mesh_b.vertices)
+    # A surface whose radius is not positive is refused where it is built, naming the form.
+    with pytest.raises(ObjectModelError, match=r"^harmonics: spherical-harmonic radius is not "
+                                               r"positive everywhere"):
+        object_surface("harmonics:0.01,0.05,0,0")
+    with pytest.raises(ObjectModelError, match="its coefficients or a file, not both"):
+        ObjectSpec("harmonics", (0.1,), path=tmp_path / "c.npz")
 
 
 # -- the cone-with-sphere ------------------------------------------------------------------------

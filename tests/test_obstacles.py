@@ -10,7 +10,7 @@ from drake_dxgrip.planners.obstacles import (
     box_signed_distance,
     min_quadratic_over_box,
 )
-from drake_dxgrip.planners.scenario import load_scenario, resting_pose
+from drake_dxgrip.planners.scenario import PoseSpec, load_scenario
 from pydrake.math import RigidTransform, RotationMatrix
 from scipy.optimize import lsq_linear
 from scipy.spatial.transform import Rotation
@@ -142,7 +142,7 @@ def test_workspace():
     assert obstacles.workspace_distance([0.9, 0.0]) == pytest.approx(-0.1)
     rpy = (35, -50, 10)
     for xy, inside in (((0.6, 0.1), True), ((0.5, -0.45), False)):
-        X = resting_pose(ELLIPSOID, xy, rpy)
+        X = PoseSpec(list(xy), list(rpy)).pose(ELLIPSOID)
         np.testing.assert_allclose(
             obstacles.contact_point_Rp(X.rotation().matrix(), X.translation()), [*xy, 0.0],
             atol=1e-12)
@@ -150,7 +150,7 @@ def test_workspace():
         pen = obstacles.penetrations(X)
         assert pen == ([] if inside else [("workspace", pytest.approx(0.15, abs=1e-12))])
     # A given contact point is used as is.
-    X = resting_pose(ELLIPSOID, (0.6, 0.1), rpy)
+    X = PoseSpec([0.6, 0.1], list(rpy)).pose(ELLIPSOID)
     assert not obstacles.is_free(X, p_xy=[0.0, 0.0])
     assert obstacles.penetrations(X, p_xy=[0.0, 0.0]) == [("workspace", pytest.approx(0.2))]
     assert obstacles.is_free(X, margin=0.05) and not obstacles.is_free(X, margin=0.2)
@@ -287,7 +287,7 @@ def test_box_signed_distance_against_brute_force():
 
 def test_is_free_agrees_with_penetrations_and_margins():
     s = load_scenario(text="""
-object: {ellipsoid: [0.15, 0.12, 0.10]}
+object: ellipsoid:0.15,0.12,0.10
 obstacles:
   corridor: {width: 0.6, height: 0.3}
   boxes: [{center: [0.4, 0.15, 0.05], size: [0.1, 0.1, 0.1]},

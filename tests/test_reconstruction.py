@@ -8,10 +8,15 @@ import numpy as np
 import pytest
 
 from drake_dxgrip.errors import DxGripError
-from drake_dxgrip.geometry.harmonics import degree_order, n_coefficients
+from drake_dxgrip.geometry.harmonics import (
+    degree_order,
+    n_coefficients,
+    real_spherical_harmonics,
+)
 from drake_dxgrip.geometry.lattice import fibonacci_directions
 from drake_dxgrip.geometry.surfaces import Ellipsoid, SphericalHarmonicSurface
 from drake_dxgrip.reconstruction import (
+    GCV_LOG10_BOUNDS,
     FitResult,
     OnlineSphericalHarmonicFit,
     ReconstructionError,
@@ -147,26 +152,169 @@ def test_fig15_trends_bumpy_when_under_round_when_over_regularised(noisy_ellipso
 
 # -- online fitting ------------------------------------------------------------------------------
 
-def test_online_equals_batch(noisy_ellipsoid):
-    _, points = noisy_ellipsoid
+# The independent reference: the package docstring's formulas written out directly, from the
+# angles of paper eq. 3 and the harmonics by angle (checked against scipy in test_harmonics.py),
+# with nothing of the package's accumulators, equilibration, Cholesky or GCV eigen-trick.
+
+def independent_fit(points, degree, lam, smoothness_order=1):
+    """f = (X^T X + k lambda D)^-1 X^T y and what the docstring derives from it, by hand."""
+    rho = np.linalg.norm(points, axis=1)
+    X = real_spherical_harmonics(degree, np.arctan2(points[:, 1], points[:, 0]),
+                                 np.arcsin(points[:, 2] / rho))
+    l, _ = degree_order(degree)  # noqa: E741
+    D = np.diag(np.where(l == 0, 0.0, (l * (l + 1.0)) ** smoothness_order))
+    k = len(points)
+    H = X.T @ X + k * lam * D
+    f = np.linalg.solve(H, X.T @ rho)
+    residual = rho - X @ f  # (I - A) y, formed directly
+    rss = float(residual @ residual)
+    trace_A = float(np.trace(np.linalg.solve(H, X.T @ X)))  # tr X H^-1 X^T
+    sigma2 = rss / (k - trace_A)
+    return {"coefficients": f, "residual_rms": np.sqrt(rss / k), "effective_dof": trace_A,
+            "sigma2": sigma2, "covariance": sigma2 * np.linalg.inv(H),
+            "gcv_score": k * rss / (k - trace_A) ** 2, "count": k}
+
+
+def independent_gcv(points, degree, smoothness_order=1):
+    """log10 lambda minimising V = k |(I - A) y|^2 / (k - tr A)^2 over the package's bounds,
+    by a 0.1-decade grid and a bounded scalar search; returns (log10 lambda, V there, V)."""
+    from scipy.optimize import minimize_scalar
+
+    def score(log10_lam):
+        return independent_fit(points, degree, 10.0**log10_lam, smoothness_order)["gcv_score"]
+
+    lo, hi = GCV_LOG10_BOUNDS
+    grid = np.linspace(lo, hi, 161)
+    i = int(np.argmin([score(x) for x in grid]))
+    best = minimize_scalar(score, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, 160)]),
+                           method="bounded", options={"xatol": 1e-10})
+    return float(best.x), float(best.fun), score
+
+
+#: How the block-update test feeds its samples: single points (buffered), a batch that fills
+#: the 256-sample buffer exactly, one larger than the room left (flush, then a direct block),
+#: one larger than the 2048-sample chunk, a few points, then a batch of exactly 256 that no
+#: longer fits, and single points as lists; the rest stays buffered until the solve.
+BATCHES = [1] * 100 + [156, 300, 2500, 7, 256] + [1] * 51 + [10]
+
+
+@pytest.fixture(scope="module")
+def batched_ellipsoid():
+    """3380 noisy ellipsoid points, fed online in BATCHES, and fitted in one batch."""
+    rng = np.random.default_rng(17)
+    points = Ellipsoid(*AXES).point_in_direction(random_directions(rng, sum(BATCHES)))
+    points = points + rng.normal(scale=NOISE, size=points.shape)
+    fits = {}
+    for p in (1, 2):
+        online = OnlineSphericalHarmonicFit(8, smoothness_order=p)
+        i = 0
+        for j, n in enumerate(BATCHES):
+            if n > 1:
+                online.add(points[i:i + n])
+            else:
+                online.add(points[i] if j < 100 else points[i].tolist())
+            i += n
+        assert online.count == i == len(points)
+        fits[p] = online
+    return points, fits
+
+
+def assert_matches(fit, ref):
+    """``fit`` against the independent solve. Tolerances: the normal equations here have
+    condition numbers below 1e4 (2 for lambda = 0), so two solves of them agree to about
+    cond * eps * |f| = 1e4 * 2e-16 * 0.11 m = 2e-13 m (measured: 2e-16 m): atol 1e-12 m. The
+    package forms |(I - A) y|^2 as y^T y - 2 f^T b + f^T G f, which magnifies rounding by
+    y^T y / rss = (rho / noise)^2 = 2e4, so rss and what derives from it (rms, sigma2, the
+    covariance, V) agree to about 2e4 * sqrt(3380) * eps = 3e-10 for random rounding, 2e4 *
+    3380 * eps = 1.5e-8 at worst (measured: 8e-11): rtol 1e-8. tr A (about 70) is formed
+    without cancellation (measured: 1.4e-14): atol 1e-9."""
+    np.testing.assert_allclose(fit.coefficients, ref["coefficients"], rtol=0, atol=1e-12)
+    assert fit.count == ref["count"]
+    assert fit.effective_dof == pytest.approx(ref["effective_dof"], rel=0, abs=1e-9)
+    for name in ("residual_rms", "sigma2", "gcv_score"):
+        assert getattr(fit, name) == pytest.approx(ref[name], rel=1e-8), name
+    scale = np.max(np.abs(ref["covariance"]))
+    np.testing.assert_allclose(fit.covariance, ref["covariance"], rtol=0, atol=1e-8 * scale)
+
+
+@pytest.mark.parametrize("smoothness_order", [1, 2])
+@pytest.mark.parametrize("lam", [0.0, 1e-9, 1e-6, 1e-3, 0.1])
+def test_online_fit_in_blocks_solves_the_normal_equations(batched_ellipsoid, lam,
+                                                          smoothness_order):
+    """Samples added one by one and in blocks of every size the buffer handles differently,
+    and the same samples fitted in one batch: both are the docstring's regularised solve."""
+    points, fits = batched_ellipsoid
+    ref = independent_fit(points, 8, lam, smoothness_order)
+    online = fits[smoothness_order].solve(lam)
+    batch = fit_spherical_harmonics(points, 8, lam, smoothness_order)
+    for fit in (online, batch):
+        assert fit.regularization == lam and fit.smoothness_order == smoothness_order
+        assert_matches(fit, ref)
+    assert online.coverage == batch.coverage == fits[smoothness_order].coverage()
+
+
+@pytest.mark.parametrize("smoothness_order", [1, 2])
+def test_gcv_lambda_minimises_the_independent_gcv_score(batched_ellipsoid, smoothness_order):
+    points, fits = batched_ellipsoid
+    x_ref, v_min, score = independent_gcv(points, 8, smoothness_order)
+    for fit in (fits[smoothness_order].solve("gcv"),
+                fit_spherical_harmonics(points, 8, "gcv", smoothness_order)):
+        x = np.log10(fit.regularization)
+        # At the lambda it chose, the fit is the independent solve (as at a fixed lambda).
+        assert_matches(fit, independent_fit(points, 8, fit.regularization, smoothness_order))
+        # V is flat at its minimum: V / V_min = 1 + c (x - x_ref)^2 / 2 in decades x = log10
+        # lambda, c = 7e-4 (p = 1) and 9e-3 (p = 2) here, and each evaluation of V carries
+        # rounding noise of about 1.5e-15 relative, so the minimiser is fixed only to
+        # sqrt(2 * 1.5e-15 / c) = 2e-6 decades (p = 1). Allow ten times that, 2e-5 decades
+        # (measured: 6e-7); the score there exceeds the minimum by at most c (2e-5)^2 / 2 =
+        # 1.4e-13 (measured: 4e-15).
+        assert abs(x - x_ref) < 2e-5, (x, x_ref)
+        assert score(x) <= v_min * (1.0 + 1.5e-13)
+        # The coefficients move by |df / dx| <= 2.4e-5 m per decade near the minimum, so
+        # they agree with the independent minimiser's to 2.4e-5 * 2e-5 < 5e-10 m
+        # (measured: 6e-12 m).
+        ref = independent_fit(points, 8, 10.0**x_ref, smoothness_order)
+        np.testing.assert_allclose(fit.coefficients, ref["coefficients"], rtol=0, atol=5e-10)
+
+
+def test_direction_weighting_is_the_plain_fit_of_the_cell_means():
+    """Each cell of the 2000-direction lattice is one sample: its samples' mean point. The
+    samples here lie within 0.3 deg of lattice directions (cells are 4.5 deg across) with
+    1 to 6 samples per direction, away from the poles, where the lookup table's cells are
+    wider than that (within 25 deg of a pole the nearest lattice direction is read off a
+    coarser grid), so the cell of every sample is the direction it was built around."""
+    rng = np.random.default_rng(19)
+    lattice = fibonacci_directions(2000)
+    candidates = np.flatnonzero(np.abs(lattice[:, 2]) < 0.9)
+    cells = rng.choice(candidates, size=1200, replace=False)
+    repeats = rng.integers(1, 7, size=len(cells))
+    centre = np.repeat(lattice[cells], repeats, axis=0)
+    jitter = rng.normal(size=centre.shape)
+    jitter -= np.sum(jitter * centre, axis=1, keepdims=True) * centre  # tangent
+    jitter *= np.radians(0.3) * rng.random((len(centre), 1)) / np.linalg.norm(
+        jitter, axis=1, keepdims=True)
+    d = centre + jitter
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    points = Ellipsoid(*AXES).point_in_direction(d) + rng.normal(scale=NOISE, size=d.shape)
+    owner = np.repeat(np.arange(len(cells)), repeats)
+    assert np.array_equal(np.argmax(d @ lattice.T, axis=1), np.repeat(cells, repeats))
+    means = np.array([points[owner == i].mean(axis=0) for i in range(len(cells))])
+    order = rng.permutation(len(points))  # the cells' samples arrive interleaved
     online = OnlineSphericalHarmonicFit(8)
-    for p in points[:333]:
+    online.add(points[order[:700]])
+    for p in points[order[700:900]]:
         online.add(p)
-    online.add(points[333:1000])
-    online.add(points[1000:1010])
-    for p in points[1010:]:
-        online.add(p.tolist())
-    assert online.count == len(points)
-    for lam in (1e-6, "gcv"):
-        a = online.solve(lam)
-        b = fit_spherical_harmonics(points, 8, lam)
-        # GCV is flat at its minimum, so rounding (different summation orders) moves the
-        # chosen lambda by ~1e-7 relative; the coefficients agree to 1e-10 m regardless.
-        assert a.regularization == pytest.approx(b.regularization, rel=1e-5)
-        np.testing.assert_allclose(a.coefficients, b.coefficients, rtol=0, atol=1e-10)
-        np.testing.assert_allclose(a.covariance, b.covariance, rtol=1e-8, atol=1e-20)
-        assert a.coverage == b.coverage == online.coverage()
-        assert a.sigma2 == pytest.approx(b.sigma2, rel=1e-8)
+    online.add(points[order[900:]])
+    for lam in (1e-9, 1e-4):
+        ref = independent_fit(means, 8, lam)
+        for fit in (online.solve(lam, weighting="directions"),
+                    fit_spherical_harmonics(points, 8, lam, weighting="directions")):
+            assert (fit.weighting, fit.samples) == ("directions", len(points))
+            assert_matches(fit, ref)
+        # Weighting samples is a different fit: every sample counted once.
+        plain = online.solve(lam)
+        assert plain.count == len(points) > len(cells)
+        assert np.max(np.abs(plain.coefficients - ref["coefficients"])) > 1e-6
 
 
 def test_direction_weighting_ignores_how_often_a_direction_was_sampled(noisy_ellipsoid):

@@ -1,5 +1,6 @@
 """Rolling on a plane: geodesics become straight lines, loops produce Gauss--Bonnet holonomy,
-charts do not matter, velocities match finite differences of poses, bad input is refused."""
+charts do not matter, velocities match finite differences of poses, bad input is refused; the
+angular velocity of an object from two no-slip contacts."""
 
 import numpy as np
 import pytest
@@ -23,6 +24,7 @@ from drake_dxgrip.rolling import (
     pose_from_state,
     roll_from_state,
     roll_on_plane,
+    solve_angular_velocity,
     spatial_velocity,
     state_from_pose,
 )
@@ -322,3 +324,20 @@ def test_non_convex_object_that_would_touch_elsewhere_is_refused():
     with pytest.raises(RollingError, match="below z = 0"):
         state_from_pose(surface, sunk.X_PO)
     assert bumpy_surface().is_convex and Ellipsoid(0.1, 0.2, 0.3).is_convex
+
+
+def test_angular_velocity_from_two_no_slip_contacts_and_the_soft_finger():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        w = rng.normal(size=3)
+        o = rng.normal(size=3) * 0.01
+        v_o = rng.normal(size=3) * 0.01
+        c1, c2 = o + [0, 0, 0.02], o + rng.normal(size=3) * 0.005 - [0, 0, 0.02]
+        n = np.array([0.0, 0.1, 1.0]) / np.linalg.norm([0.0, 0.1, 1.0])
+        v1, v2 = (v_o + np.cross(w, c - o) for c in (c1, c2))
+        got = solve_angular_velocity(c1, c2, v1, v2, n, w @ n)
+        np.testing.assert_allclose(got, w, atol=1e-9)
+    # Degenerate (n perpendicular to c2 - c1): finite, and still right perpendicular to d.
+    got = solve_angular_velocity([0, 0, 0], [0, 0, 0.04], [0, 0, 0], [0.004, 0, 0],
+                                 [1.0, 0, 0], 0.0)
+    np.testing.assert_allclose(np.cross(got, [0, 0, 0.04]), [0.004, 0, 0], atol=1e-12)

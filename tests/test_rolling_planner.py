@@ -14,7 +14,7 @@ from drake_dxgrip.errors import PlanningError, ScenarioError
 from drake_dxgrip.rolling import roll_on_plane, state_from_pose
 
 ROOT = Path(__file__).resolve().parents[1]
-CORRIDOR = ROOT / "models" / "scenarios" / "paper_corridor.yaml"
+PLANNING = ROOT / "models" / "scenarios" / "planning.yaml"
 
 
 def plan_scenario(scenario, **settings):
@@ -56,7 +56,7 @@ def check_plan_by_rolling(scenario, surface, obstacles, plan):
 
 @pytest.mark.slow
 def test_paper_corridor_problem_is_planned_and_the_plane_path_reproduces_it():
-    scenario = load_scenario(CORRIDOR)
+    scenario = load_scenario(PLANNING, scenario_name="paper_corridor")
     surface, obstacles, plan = plan_scenario(scenario)
     rolled = check_plan_by_rolling(scenario, surface, obstacles, plan)
     # The object really had to reorient under the ceiling: its tilt got close to the limit.
@@ -67,7 +67,7 @@ def test_paper_corridor_problem_is_planned_and_the_plane_path_reproduces_it():
 
 def test_free_space_sphere_plan_reaches_a_tight_tolerance():
     scenario = load_scenario(text="""
-object: {sphere: 0.05}
+object: sphere:0.05
 start: {contact: [0.0, 0.0], rpy_deg: [0, 0, 0]}
 goal: {contact: [0.12, -0.05], rpy_deg: [10, -20, 35]}
 tolerance: {position: 0.0005, angle_deg: 0.1}
@@ -78,7 +78,7 @@ tolerance: {position: 0.0005, angle_deg: 0.1}
 
 def _scenario(extra, start_rpy_deg=(0, 0, 0)):
     base = f"""
-object: {{ellipsoid: [0.15, 0.15, 0.10]}}
+object: ellipsoid:0.15,0.15,0.10
 start: {{contact: [0.0, 0.0], rpy_deg: {list(start_rpy_deg)}}}
 goal: {{contact: [0.4, 0.0], rpy_deg: [0, 10, 30]}}
 tolerance: {{position: 0.01, angle_deg: 3.6}}
@@ -102,7 +102,7 @@ def test_goal_unreachable_through_free_space_is_refused():
     scenario = _scenario(f"obstacles: {{corridor: {{width: 0.55, height: 0.25}}, "
                          f"boxes: [{wall}]}}")
     with pytest.raises(PlanningError, match="(?i)no path|unreachable"):
-        plan_scenario(scenario, time_limit_s=3.0)
+        plan_scenario(scenario, time_limit=3.0)
 
 
 def test_object_that_fits_the_corridor_in_no_orientation_is_refused():
@@ -119,8 +119,8 @@ def test_tolerance_beyond_the_move_budget_is_refused():
 
 def test_malformed_scenarios_name_the_field():
     with pytest.raises(ScenarioError, match="colour"):
-        load_scenario(text="object: {sphere: 0.05, colour: red}\ngoal: {contact: [1, 0]}")
+        load_scenario(text="object: sphere:0.05\ncolour: red\ngoal: {contact: [1, 0]}")
     with pytest.raises(ScenarioError, match="tolerance.position"):
-        load_scenario(text="object: {sphere: 0.05}\ngoal: {contact: [1, 0]}\n"
+        load_scenario(text="object: sphere:0.05\ngoal: {contact: [1, 0]}\n"
                            "tolerance: {position: -0.1}")
 

@@ -47,14 +47,6 @@ def test_every_named_scenario_loads_and_simulates_briefly(name):
     assert np.all(np.isfinite(run.port("plant.state")))
 
 
-def test_defaults_and_one_of_everything_differ_in_every_field_they_set():
-    defaults = load_named_station_scenario("Defaults")
-    every = load_named_station_scenario("OneOfEverything")
-    assert every.object != defaults.object
-    assert every.task.times and not defaults.task.times
-    assert every.ft_sensor.noise_std_force > 0 and defaults.ft_sensor.noise_std_force == 0
-
-
 def test_malformed_scenarios_name_the_field():
     with pytest.raises(ScenarioError, match="object_mas"):
         load_station_scenario(text="object_mas: 0.1")
@@ -94,7 +86,7 @@ def test_rolling_a_sphere_between_the_pads_matches_the_kinematics():
     run = Run(scenario)
     run.advance(scenario.task.times[0] - 0.05)
     a = [run.pose(b) for b in ("object", "upper_pad", "lower_pad")]
-    run.advance(scenario.duration_s)
+    run.advance(scenario.duration)
     b = [run.pose(b) for b in ("object", "upper_pad", "lower_pad")]
     # The relative displacement of the pads, as it really happened (the jaws track the
     # offset command through their PD actuators).
@@ -184,7 +176,7 @@ def test_equal_and_opposite_pad_rotations_reorient_as_the_soft_hard_finger_model
     dR = R1 @ R0.inverse()
     assert twist_about(dR, [0, 0, 1]) == pytest.approx(turned[1], rel=0.02)
     assert dR.ToAngleAxis().angle() == pytest.approx(abs(turned[1]), rel=0.02)
-    run.advance(scenario.duration_s)
+    run.advance(scenario.duration)
     R2, p2 = state()
     # Opposite rotations: the soft-finger (higher-friction, lower) pad does not let the object
     # spin relative to it; the hard-finger upper pad slips in spin.
@@ -213,7 +205,7 @@ def test_the_cone_pivots_over_its_apex_and_rim_as_the_rolling_kinematics_predict
     e0 = np.radians(45.0)
     e_theory = brentq(lambda e: e + np.sin(e) - (e0 + np.sin(e0) - abs(offset) / R), 0.0, e0)
     scenario = load_named_station_scenario("explore_cone", text=(
-        "{object_rpy_deg: [0, 45, 0], "
+        "{R_FO_rpy_deg: [0, 45, 0], "
         f"task: {{times: [1.0, 3.0, 4.0, 6.0], offset: [0.0, {offset}, {offset}, 0.0]}}}}"))
     run = Run(scenario)
 

@@ -1,49 +1,11 @@
-# Named DxGrip-II station scenarios (drake_dxgrip.station.StationScenario; every field is
-# documented there).  `dxgrip simulate --scenario NAME`.
-
-# Every field at its default.
-Defaults: {}
-
-# Every field set, to keep the schema and the loader honest (tests simulate it briefly).
-OneOfEverything:
-  plant_config:
-    time_step: 0.001
-    discrete_contact_approximation: sap
-    contact_model: hydroelastic_with_fallback
-    use_sampled_output_ports: false
-  simulator_config:
-    target_realtime_rate: 0.0
-    publish_every_time_step: false
-  visualization:
-    publish_period: 0.02
-    publish_contacts: true
-    publish_proximity: true
-  object: ellipsoid:0.03,0.025,0.02
-  object_mass: 0.08
-  object_rpy_deg: [10, 0, 30]
-  flange_rpy_deg: [90, 0, 0]
-  grasp:
-    initial_separation: 0.0405
-    closing_speed: 0.05
-    force_threshold: 0.5
-    grasp_force: 4.0
-    admittance: 0.002
-    min_separation: 0.0
-    max_separation: 0.1
-    loss_fraction: 0.2
-    loss_duration: 0.05
-    period: 0.001
-  task:
-    times: [0.5, 1.0]
-    offset: [0.0, 0.005]
-    upper_pad: [0.0, 0.2]
-    lower_pad: [0.0, -0.2]
-  ft_sensor:
-    noise_std_force: 0.02
-    noise_std_torque: 0.0005
-    bias: [0, 0, 0, 0, 0, 0.01]
-    seed: 3
-  duration_s: 1.0
+# Named DxGrip-II station scenarios (drake_dxgrip.scenario.StationScenario; every field is
+# documented there, the YAML rules in drake_dxgrip.yaml_loading).
+#
+#   dxgrip simulate --scenario NAME      (dxgrip explore --scenario NAME)
+#
+# Without --scenario, `dxgrip simulate` simulates StationScenario() (every field at its
+# default) and `dxgrip explore` the entry `explore`.  The test scenarios (Defaults,
+# OneOfEverything) are in tests/scenarios.yaml.
 
 # Close on a 5 cm, 0.1 kg sphere with the jaw normals horizontal and hold it up by friction.
 # The jaws start 0.5 mm clear of it: closing at 5 cm/s touches within 10 ms (the sphere falls
@@ -52,7 +14,7 @@ hold_sphere:
   object: sphere:0.025
   object_mass: 0.1
   grasp: {initial_separation: 0.0505, grasp_force: 5.0}
-  duration_s: 5.0
+  duration: 5.0
 
 # Close, then translate the jaws relative to each other by 20 mm, pads not turning: the
 # sphere rolls between the pads by d / (2 r) = 0.4 rad.
@@ -60,7 +22,7 @@ roll_sphere:
   object: sphere:0.025
   grasp: {initial_separation: 0.0505, grasp_force: 5.0}
   task: {times: [0.6, 1.6], offset: [0.0, 0.02]}
-  duration_s: 2.0
+  duration: 2.0
 
 # Close on an ellipsoid, then turn the pads by equal angles (pad angles are about the
 # flange's z axis: the whole grasp turns about the pad axis) and then by opposite angles
@@ -72,19 +34,19 @@ spin_ellipsoid:
     times: [0.6, 1.2, 1.8]
     upper_pad: [0.0, 0.5, 0.8]
     lower_pad: [0.0, 0.5, 0.2]
-  duration_s: 2.0
+  duration: 2.0
 
 # A task given as knots of jaw offset and pad angles.
 task_knots:
   object: cone_sphere
-  object_rpy_deg: [90, 0, 0]
+  R_FO_rpy_deg: [90, 0, 0]
   grasp: {initial_separation: 0.0505, grasp_force: 5.0}
   task:
     times: [0.6, 1.0, 1.4, 1.8]
     offset: [0.0, 0.008, 0.008, 0.0]
     upper_pad: [0.0, 0.0, 0.3, 0.3]
     lower_pad: [0.0, 0.0, -0.3, -0.3]
-  duration_s: 2.0
+  duration: 2.0
 
 # Explore an unknown object by rolling it between the pads (dxgrip explore): the jaw normals
 # vertical (the object rests on the lower pad while the jaws close: closing on a free object
@@ -95,10 +57,10 @@ task_knots:
 # squeeze fell to zero and the grasp was lost after 11 s).
 explore:
   object: ellipsoid:0.03,0.025,0.022
-  object_rpy_deg: [0, 0, 0]
-  flange_rpy_deg: [0, 0, 0]
+  R_FO_rpy_deg: [0, 0, 0]
+  R_WF_rpy_deg: [0, 0, 0]
   grasp: {initial_separation: 0.0445, grasp_force: 5.0, admittance: 0.02}
-  duration_s: 20.0
+  duration: 20.0
   exploration:
     contacts: contact_results
     # Degree 4 and a fixed lambda: on these dense, strongly correlated samples GCV picks lambda
@@ -117,11 +79,11 @@ explore:
 # 0.2 N m, a Nano17-class sensor: 0.2 N and 0.002 N m standard deviations).
 explore_tactile:
   object: ellipsoid:0.03,0.025,0.022
-  object_rpy_deg: [0, 0, 0]
-  flange_rpy_deg: [0, 0, 0]
+  R_FO_rpy_deg: [0, 0, 0]
+  R_WF_rpy_deg: [0, 0, 0]
   grasp: {initial_separation: 0.0445, grasp_force: 5.0, admittance: 0.02}
   ft_sensor: {noise_std_force: 0.2, noise_std_torque: 0.002, seed: 0}
-  duration_s: 20.0
+  duration: 20.0
   exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
                 speed: 0.04, sweep_radius: 0.017}
 
@@ -133,9 +95,9 @@ explore_tactile:
 # its azimuths unexplored.
 explore_cone:
   object: cone_sphere
-  object_rpy_deg: [90, 0, 0]
-  flange_rpy_deg: [0, 0, 0]
+  R_FO_rpy_deg: [90, 0, 0]
+  R_WF_rpy_deg: [0, 0, 0]
   grasp: {initial_separation: 0.0505, grasp_force: 5.0, admittance: 0.02}
-  duration_s: 20.0
+  duration: 20.0
   exploration: {contacts: contact_results, degree: 4, regularization: "1e-6",
                 weighting: directions, speed: 0.04, sweep_radius: 0.017}

@@ -1,0 +1,72 @@
+# Test scenarios of the DxGrip-II station (drake_dxgrip.scenario.StationScenario), kept with the
+# tests as Drake's hardware_sim keeps its own; tests/test_scenario.py loads and simulates both
+# briefly.
+
+# Every field at its default.
+Defaults: {}
+
+# Every field of the schema set to a value other than its default (recursively into the
+# project's dataclasses; several fields of each of Drake's config structs), to keep the schema
+# and the loader honest: test_scenario.py fails for a new field that has no example here.
+OneOfEverything:
+  plant_config:
+    time_step: 0.001
+    penetration_allowance: 0.002
+    stiction_tolerance: 0.0002
+    discrete_contact_approximation: similar
+    sap_near_rigid_threshold: 0.5
+    contact_model: hydroelastic_with_fallback
+    use_sampled_output_ports: false
+  simulator_config:
+    integration_scheme: runge_kutta2
+    max_step_size: 0.05
+    accuracy: 0.001
+    target_realtime_rate: 100.0
+    publish_every_time_step: true
+  visualization:
+    publish_period: 0.02
+    publish_contacts: false
+    publish_proximity: false
+    default_illustration_color: {rgba: [0.5, 0.6, 0.7, 1.0]}
+    enable_alpha_sliders: true
+  object: ellipsoid:0.03,0.025,0.02
+  object_mass: 0.08
+  object_resolution_hint: 0.005
+  object_compliance: compliant
+  R_FO_rpy_deg: [10, 0, 30]
+  R_WF_rpy_deg: [80, 0, 0]
+  grasp:
+    initial_separation: 0.0405
+    closing_speed: 0.04
+    force_threshold: 0.4
+    grasp_force: 4.0
+    admittance: 0.003
+    min_separation: 0.01
+    max_separation: 0.09
+    loss_fraction: 0.25
+    loss_duration: 0.04
+    period: 0.001
+  task:
+    times: [0.5, 1.0]
+    offset: [0.0, 0.005]
+    upper_pad: [0.0, 0.2]
+    lower_pad: [0.0, -0.2]
+  ft_sensor:
+    noise_std_force: 0.02
+    noise_std_torque: 0.0005
+    bias: [0, 0, 0, 0, 0, 0.01]
+    seed: 3
+  duration: 1.0
+  exploration:
+    contacts: tactile
+    degree: 6
+    regularization: "1e-6"
+    smoothness_order: 2
+    weighting: directions
+    speed: 0.04
+    sweep_radius: 0.017
+    loops_per_sweep: 8
+    turn_rate: 6.0
+    turn_acceleration: 150.0
+    seed: 2
+    start_time: 0.5

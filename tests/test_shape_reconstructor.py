@@ -1,0 +1,108 @@
+"""The shape reconstructor on open-loop exploration: pose estimation against the true pose,
+body-frame samples against the true surface, tactile input, determinism and a lost grasp."""
+
+import numpy as np
+import pytest
+from exploration_helpers import Run, ellipsoid_error, ellipsoid_scenario, make_exploration_task
+from pydrake.math import RigidTransform
+
+from drake_dxgrip.errors import ExplorationError
+from drake_dxgrip.gripper import dxgrip_geometry
+from drake_dxgrip.scenario import load_named_station_scenario
+
+
+def test_exploration_task_is_seeded_smooth_and_keeps_the_offset_on_the_pads():
+    g = dxgrip_geometry()
+    a, b, c = (make_exploration_task(6.0, seed) for seed in (3, 3, 4))
+    assert a == b and a.offset != c.offset
+    offset = np.array(a.offset)
+    assert np.all(np.abs(offset) <= g.pad_radius - 0.006 + 1e-12)
+    assert np.max(np.abs(np.diff(offset))) <= 0.02 * 0.1 + 1e-12  # offset_speed * period
+    assert np.ptp(offset) > 0.005 and np.ptp(a.lower_pad) > 0.2
+    assert a.times[0] == pytest.approx(0.6) and a.offset[0] == 0.0
+    with pytest.raises(ExplorationError, match="margin"):
+        make_exploration_task(2.0, margin=1.0)
+
+
+def test_rolling_a_sphere_samples_its_radius_and_tracks_its_rotation():
+    scenario = load_named_station_scenario("roll_sphere")
+    r = float(scenario.object.split(":")[1])
+    run = Run(scenario)
+    run.advance(scenario.duration)
+    # The estimate started at the contacts' midpoint with R = I.
+    assert run.port("reconstructor.initial_estimate").rotation().IsExactlyIdentity()
+    p_E = run.sink.points
+    assert len(p_E) == run.port("reconstructor.sample_count")[0] > 500
+    radius = np.linalg.norm(p_E, axis=1)
+    # Samples at the contact surfaces' deepest points (and the near-deepest vertices): on the
+    # object's 6 mm surface mesh, whose faces lie up to about 0.2 mm inside the sphere.  (The
+    # surfaces' centroids sat 0.3-0.5 mm inside.)
+    assert -0.15e-3 < np.mean(radius - r) < 0.0, np.mean(radius - r)
+    assert np.all(np.abs(radius - r) < 0.35e-3), (radius.min(), radius.max())
+    # The sphere turned by about d / (2 r) = 0.4 rad; the estimate's rotation since the start
+    # is the true one's.
+    R_true = run.true_pose().rotation() @ run.X_WO0.rotation().inverse()
+    R_est = run.port("reconstructor.estimated_pose").rotation()
+    assert R_true.ToAngleAxis().angle() > 0.35
+    assert (R_true.inverse() @ R_est).ToAngleAxis().angle() < np.radians(2.0)
+    position, angle = run.drift()
+    assert position < 0.5e-3 and angle < np.radians(2.0)
+    assert 0 < run.port("reconstructor.coverage")[0] < 1
+    latest = run.port("reconstructor.points_E")
+    np.testing.assert_array_equal(latest, run.sink.batches[-1][:2].ravel())
+
+
+def test_random_exploration_of_an_ellipsoid_samples_its_surface():
+    run = Run(ellipsoid_scenario(3.0, seed=0))
+    run.advance(3.0)
+    error = ellipsoid_error(run.points_O())
+    assert len(error) > 1000
+    assert abs(np.mean(error)) < 0.1e-3, np.mean(error)
+    assert np.max(np.abs(error)) < 0.6e-3, np.abs(error).max()
+    position, angle = run.drift()
+    assert position < 0.5e-3 and angle < np.radians(4.0), (position, np.degrees(angle))
+
+
+def test_tactile_centroids_give_the_surface_within_a_looser_bound():
+    run = Run(ellipsoid_scenario(3.0, seed=0), use_tactile=True)
+    run.advance(3.0)
+    error = ellipsoid_error(run.points_O())
+    assert len(error) > 1000
+    # The tactile point lies on the undeformed pad; corrected by the pads' indentation model
+    # (0.45 mm at 5 N on this object), the samples' mean error is a few hundredths of that.
+    assert abs(np.mean(error)) < 0.1e-3, np.mean(error)
+    assert np.max(np.abs(error)) < 1.2e-3, np.abs(error).max()
+    position, angle = run.drift()
+    assert position < 1e-3 and angle < np.radians(6.0), (position, np.degrees(angle))
+
+
+def test_same_seed_same_samples():
+    runs = [Run(ellipsoid_scenario(1.2, seed=5)) for _ in range(2)]
+    for run in runs:
+        run.advance(1.2)
+    a, b = (run.sink.points for run in runs)
+    assert len(a) > 100
+    np.testing.assert_array_equal(a, b)
+
+
+def test_no_samples_below_the_grasp_force_threshold():
+    scenario = load_named_station_scenario("hold_sphere")
+    run = Run(scenario, start=0.3, min_normal_force=2 * scenario.grasp.grasp_force)
+    run.advance(0.5)
+    assert run.port("reconstructor.sample_count")[0] == 0 and not run.sink.batches
+    assert np.isnan(run.reconstructor.initial_time(run.reconstructor_context))
+
+
+def test_a_lost_grasp_stops_sampling_and_keeps_the_samples():
+    scenario = load_named_station_scenario("hold_sphere")
+    run = Run(scenario, start=0.3)
+    run.advance(0.6)
+    count = run.port("reconstructor.sample_count")[0]
+    kept = run.sink.points.copy()
+    assert count == len(kept) > 100
+    run.plant.SetFreeBodyPose(run.plant_context, run.body, RigidTransform([0.0, 0.0, -1.0]))
+    X_WE = run.port("reconstructor.estimated_pose")
+    run.advance(0.9)
+    assert run.port("reconstructor.sample_count")[0] == count
+    np.testing.assert_array_equal(run.sink.points, kept)
+    assert run.port("reconstructor.estimated_pose").IsExactlyEqualTo(X_WE)
