@@ -29,6 +29,7 @@ from scipy.integrate import solve_ivp
 
 from drake_dxgrip.geometry import Ellipsoid, Sphere, geodesic, geodesics
 from drake_dxgrip.geometry.geodesics import _geodesic_rhs
+from drake_dxgrip.geometry.rotations import skew
 from drake_dxgrip.rolling import contact_rates, resting_pose, roll_on_plane, state_from_pose
 
 AXES = (0.15, 0.12, 0.08)
@@ -103,9 +104,6 @@ def roll_se3(semi_axes, X_PO, path, rtol, atol):
         a2w = A2 * w
         h = np.sqrt(w @ a2w)
         return a2w / h, (np.diag(A2) - np.outer(a2w, a2w) / h**2) / h
-
-    def skew(a):
-        return np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
 
     for i in range(1, len(path)):
         seg = path[i] - path[i - 1]

@@ -116,6 +116,8 @@ class DxGripGeometry:
         Lower limit of the crank angles (rad).
     crank_upper : float
         Upper limit of the crank angles (rad).
+    pad_modulus : float
+        The covers' hydroelastic modulus (Pa): the pressure at ``cover_thickness`` deep.
     """
 
     crank_length: float
@@ -128,6 +130,7 @@ class DxGripGeometry:
     sensor_height: float
     crank_lower: float
     crank_upper: float
+    pad_modulus: float
 
     @property
     def closed_separation(self) -> float:
@@ -409,6 +412,10 @@ def dxgrip_geometry() -> DxGripGeometry:
         if not isinstance(shape, Cylinder):
             raise GripperError(f"the {side} pad's collision geometry is a {type(shape).__name__}"
                                f"; the gripper expects a cylinder")
+        properties = inspector.GetProximityProperties(geometry_id)
+        if not properties.HasProperty("hydroelastic", "hydroelastic_modulus"):
+            raise GripperError(f"the {side} pad's collision geometry has no "
+                               f"drake:hydroelastic_modulus; the pads are compliant")
         limits = (crank.position_lower_limits()[0], crank.position_upper_limits()[0])
         sides[side] = (
             float(np.linalg.norm(p_AB)), float(X_FA.translation()[0]),
@@ -416,14 +423,15 @@ def dxgrip_geometry() -> DxGripGeometry:
             float(shape.radius()), float(shape.length() / 2.0),
             float(pose(sensor.body_frame(), pad.body_frame()).translation()[2]),
             float(limits[0]), float(limits[1]),
+            float(properties.GetProperty("hydroelastic", "hydroelastic_modulus")),
         )
     upper, lower = sides["upper"], sides["lower"]
     if not np.allclose(upper, lower, atol=_TOL):
         raise GripperError(f"dxgrip2.sdf's two sides differ (upper {upper}, lower {lower}); "
                            "the closed-form kinematics assume mirror images")
     # Round off the float noise of composing the model's poses (its lengths are whole 0.1 mm).
-    lengths, limits = lower[:-2], lower[-2:]
-    return DxGripGeometry(*(round(value, 12) for value in lengths), *limits)
+    lengths, limits, modulus = lower[:-3], lower[-3:-1], lower[-1]
+    return DxGripGeometry(*(round(value, 12) for value in lengths), *limits, modulus)
 
 
 # --------------------------------------------------------------------------- kinematics

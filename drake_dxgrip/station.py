@@ -224,7 +224,6 @@ def AddShapeReconstructor(builder, station, sink=None, *, use_tactile: bool = Fa
     the plant's time step)."""
     plant = station.GetSubsystemByName("plant")
     options.setdefault("period", plant.time_step() or 3e-3)
-    options.setdefault("scene_graph", station.GetSubsystemByName("scene_graph"))
     recon = builder.AddNamedSystem("reconstructor", ShapeReconstructor(
         plant, sink, use_tactile=use_tactile, **options))
     builder.Connect(station.GetOutputPort("plant.state"), recon.get_state_input_port())

@@ -114,13 +114,7 @@ def load_typed(schema, *, filename=None, child_name=None, texts=None, defaults=N
     """
     result = schema() if defaults is None else defaults
     if filename is not None:
-        path = Path(filename)
-        source = f"scenario file '{path}'"
-        try:
-            file_text = path.read_text(encoding="utf-8")
-        except OSError as e:
-            raise ScenarioError(f"cannot read {source}: {e}") from e
-        raw = _parse(file_text, source)
+        raw, source = _read(filename)
         if child_name is not None:
             if not isinstance(raw, Mapping) or child_name not in raw:
                 names = list(raw) if isinstance(raw, Mapping) else []
@@ -148,19 +142,13 @@ def named_entries(filename) -> list[str]:
     ScenarioError
         An unreadable file, invalid YAML, or a document that is not a mapping.
     """
-    path = Path(filename)
-    source = f"scenario file '{path}'"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise ScenarioError(f"cannot read {source}: {e}") from e
-    raw = _parse(text, source)
+    raw, source = _read(filename)
     if raw is None:
         return []
     if not isinstance(raw, Mapping):
         raise ScenarioError(f"{source} must map scenario names to scenarios, got "
                             f"{yaml_kind(raw)}")
-    return [str(key) for key in raw]
+    return [str(key) for key in raw if not str(key).startswith("_")]
 
 
 def warn_deprecated(message: str) -> None:
@@ -287,6 +275,17 @@ def _text_layers(texts) -> list[tuple[str, str]]:
             name = "scenario text" if len(items) == 1 else f"scenario text {k}"
             layers.append((name, item or ""))
     return layers
+
+
+def _read(filename):
+    """The raw YAML data of a file and the file's name for messages."""
+    path = Path(filename)
+    source = f"scenario file '{path}'"
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ScenarioError(f"cannot read {source}: {e}") from e
+    return _parse(text, source), source
 
 
 def _parse(text: str, source: str):

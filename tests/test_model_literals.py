@@ -1,6 +1,7 @@
-"""Contact numbers come from the model, not from Python literals: the shape reconstructor's
-indentation correction reads the pads' hydroelastic modulus and pressure-field depth from the
-plant's SceneGraph (or the shipped model), and they are what ``models/dxgrip2.sdf`` says."""
+"""Contact numbers come from the model, not from Python literals: the pads' hydroelastic
+modulus and pressure-field depth are read from ``models/dxgrip2.sdf`` (``dxgrip_geometry``),
+agree with what the station's SceneGraph holds and what the SDF's text says, and are what the
+shape reconstructor's indentation correction uses."""
 
 from __future__ import annotations
 
@@ -10,11 +11,11 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from drake_dxgrip.errors import ExplorationError
-from drake_dxgrip.gripper import SIDES
+from drake_dxgrip.gripper import SIDES, dxgrip_geometry
 from drake_dxgrip.resources import models_path
 from drake_dxgrip.scenario import load_named_station_scenario
 from drake_dxgrip.station import MakeDxGripStation
-from drake_dxgrip.systems.shape_reconstructor import ShapeReconstructor, pad_contact_parameters
+from drake_dxgrip.systems.shape_reconstructor import ShapeReconstructor
 
 _DRAKE = "{http://drake.mit.edu}"
 
@@ -47,33 +48,36 @@ def test_the_sdf_gives_the_covers_the_readme_describes():
     assert sdf_pad_covers() == {side: (1.0e6, 0.003) for side in SIDES}
 
 
-def test_the_pads_parameters_are_read_from_the_scene_graph_and_the_model(station):
-    plant = station.GetSubsystemByName("plant")
-    scene_graph = station.GetSubsystemByName("scene_graph")
+def test_the_model_and_the_stations_scene_graph_give_the_sdfs_values(station):
     expected = sdf_pad_covers()
-    for source in (scene_graph, scene_graph.model_inspector(), None):  # None: the model file
-        read = pad_contact_parameters(plant, source)
-        assert set(read) == set(SIDES)
-        for side in SIDES:
-            assert read[side] == pytest.approx(expected[side], rel=1e-12), (source, side)
+    g = dxgrip_geometry()
+    for side in SIDES:
+        assert (g.pad_modulus, g.cover_thickness) == pytest.approx(expected[side], rel=1e-12)
+    # The plant's own geometry holds the same modulus (it was built from the same file).
+    plant = station.GetSubsystemByName("plant")
+    inspector = station.GetSubsystemByName("scene_graph").model_inspector()
+    for side in SIDES:
+        moduli = [inspector.GetProximityProperties(g_id).GetProperty(
+            "hydroelastic", "hydroelastic_modulus")
+            for g_id in plant.GetCollisionGeometriesForBody(plant.GetBodyByName(f"{side}_pad"))
+            if inspector.GetProximityProperties(g_id).HasProperty(
+                "hydroelastic", "hydroelastic_modulus")]
+        assert moduli == [expected[side][0]]
 
 
 def test_the_reconstructor_uses_the_model_values_unless_overridden(station):
     plant = station.GetSubsystemByName("plant")
-    scene_graph = station.GetSubsystemByName("scene_graph")
-    expected = sdf_pad_covers()
-    for kwargs in ({}, {"scene_graph": scene_graph}):
-        recon = ShapeReconstructor(plant, use_tactile=True, **kwargs)
-        assert recon.pad_parameters == expected
-        E, h = expected["lower"]
-        assert recon.indentation(5.0, 0.025) == pytest.approx(
-            math.sqrt(5.0 * h / (math.pi * E * 0.025)))
+    E, h = sdf_pad_covers()["lower"]
+    recon = ShapeReconstructor(plant, use_tactile=True)
+    assert recon.pad_parameters == (E, h)
+    assert recon.indentation(5.0, 0.025) == pytest.approx(
+        math.sqrt(5.0 * h / (math.pi * E * 0.025)))
     recon = ShapeReconstructor(plant, use_tactile=True, pad_modulus=2.0e6)
-    assert recon.pad_parameters == {side: (2.0e6, expected[side][1]) for side in SIDES}
+    assert recon.pad_parameters == (2.0e6, h)
     recon = ShapeReconstructor(plant, use_tactile=True, pad_modulus=2.0e6, pad_field_depth=0.001)
-    assert recon.pad_parameters == {side: (2.0e6, 0.001) for side in SIDES}
+    assert recon.pad_parameters == (2.0e6, 0.001)
     off = ShapeReconstructor(plant, use_tactile=True, pad_modulus=0.0)
-    assert off.indentation(5.0, 0.025, "upper") == 0.0
+    assert off.indentation(5.0, 0.025) == 0.0
 
 
 @pytest.mark.parametrize("kwargs", [{"pad_modulus": -1.0}, {"pad_modulus": math.inf},
@@ -81,10 +85,3 @@ def test_the_reconstructor_uses_the_model_values_unless_overridden(station):
 def test_bad_overrides_are_refused(station, kwargs):
     with pytest.raises(ExplorationError, match=next(iter(kwargs))):
         ShapeReconstructor(station.GetSubsystemByName("plant"), use_tactile=True, **kwargs)
-
-
-def test_another_plants_scene_graph_is_refused(station):
-    other = MakeDxGripStation(load_named_station_scenario("hold_sphere"))
-    with pytest.raises(ExplorationError, match="not the plant's"):
-        pad_contact_parameters(station.GetSubsystemByName("plant"),
-                               other.GetSubsystemByName("scene_graph"))

@@ -19,23 +19,19 @@ the evaluation's business (it knows the true initial pose: ``X_OE = X_WO(t0)^-1 
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import Box, Capsule, Cylinder, HalfSpace, SceneGraph, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import ContactResults, MultibodyPlant
+from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import LeafSystem
 
 from drake_dxgrip.errors import ExplorationError, ReconstructionError
 from drake_dxgrip.geometry.lattice import fibonacci_directions
 from drake_dxgrip.geometry.rotations import exp_so3
-from drake_dxgrip.gripper import MODEL_URL, SIDES
+from drake_dxgrip.gripper import SIDES, dxgrip_geometry
 from drake_dxgrip.reconstruction import OnlineSphericalHarmonicFit, check_weighting
-from drake_dxgrip.resources import models_root
 from drake_dxgrip.rolling import solve_angular_velocity
 
 # Layout of the "estimate" discrete-state group.
@@ -43,90 +39,6 @@ _INIT, _O, _R, _COUNT, _PTS, _W = 0, slice(1, 4), slice(4, 13), 13, slice(14, 20
 # The estimate's start: time, and X_WE there (o, R column-major).
 _T0, _O0, _R0 = 23, slice(24, 27), slice(27, 36)
 _NX = 36
-
-
-def field_depth(shape, properties) -> float:
-    """Depth (m) below the surface at which a compliant-hydroelastic shape's pressure field
-    reaches its modulus: Drake's field rises linearly from 0 on the surface to the modulus at
-    the deepest interior point (a half space: at its ``slab_thickness``).
-
-    Raises
-    ------
-    ExplorationError
-        For a shape whose field is not linear in depth (an ellipsoid, a mesh).
-    """
-    if isinstance(shape, Cylinder):
-        return min(shape.radius(), 0.5 * shape.length())
-    if isinstance(shape, Box):
-        return 0.5 * min(shape.width(), shape.depth(), shape.height())
-    if isinstance(shape, (Sphere, Capsule)):
-        return shape.radius()
-    if isinstance(shape, HalfSpace) and properties.HasProperty("hydroelastic", "slab_thickness"):
-        return float(properties.GetProperty("hydroelastic", "slab_thickness"))
-    raise ExplorationError(f"no linear pressure-field depth for a compliant "
-                           f"{type(shape).__name__}; give pad_field_depth explicitly")
-
-
-def pad_contact_parameters(plant, scene_graph=None) -> dict[str, tuple[float, float]]:
-    """The pads' contact parameters as the model gives them, ``{side: (hydroelastic modulus
-    (Pa), pressure-field depth (m))}`` for ``"upper"`` and ``"lower"``: the
-    ``hydroelastic_modulus`` proximity property of each pad's compliant-hydroelastic collision
-    geometry and that geometry's :func:`field_depth` (for ``models/dxgrip2.sdf``'s covers,
-    6 mm long cylinders: half their length, ``models/README.md``).
-
-    Parameters
-    ----------
-    plant : MultibodyPlant
-        Finalized, with bodies ``upper_pad`` and ``lower_pad``.
-    scene_graph : SceneGraph or SceneGraphInspector, optional
-        The plant's (a MultibodyPlant does not give its SceneGraph away).  Without it, the
-        values are read from the shipped gripper model (``package://drake_dxgrip/dxgrip2.sdf``,
-        the file :func:`~drake_dxgrip.gripper.AddDxGrip` loads).
-
-    Raises
-    ------
-    ExplorationError
-        If ``scene_graph`` is not the plant's, or a pad has no compliant-hydroelastic
-        collision geometry or more than one.
-    """
-    if scene_graph is None:
-        return dict(_shipped_pad_contact_parameters())
-    inspector = (scene_graph.model_inspector() if hasattr(scene_graph, "model_inspector")
-                 else scene_graph)
-    values = {}
-    for side in SIDES:
-        found = []
-        for geometry in plant.GetCollisionGeometriesForBody(plant.GetBodyByName(f"{side}_pad")):
-            if not (inspector.SourceIsRegistered(plant.get_source_id())
-                    and inspector.BelongsToSource(geometry, plant.get_source_id())):
-                raise ExplorationError("the scene graph given is not the plant's: it does not "
-                                       f"hold the {side} pad's collision geometry")
-            properties = inspector.GetProximityProperties(geometry)
-            if properties is None or not properties.HasProperty("hydroelastic",
-                                                                "hydroelastic_modulus"):
-                continue
-            found.append((float(properties.GetProperty("hydroelastic", "hydroelastic_modulus")),
-                          float(field_depth(inspector.GetShape(geometry), properties))))
-        if len(found) != 1:
-            raise ExplorationError(
-                f"the {side} pad has {len(found)} compliant-hydroelastic collision geometries; "
-                "the indentation correction needs one (or give pad_modulus and "
-                "pad_field_depth, or pad_modulus=0 to turn it off)")
-        values[side] = found[0]
-    return values
-
-
-@functools.cache
-def _shipped_pad_contact_parameters() -> tuple:
-    plant = MultibodyPlant(0.0)
-    scene_graph = SceneGraph()
-    plant.RegisterAsSourceForSceneGraph(scene_graph)
-    parser = Parser(plant)
-    parser.package_map().AddPackageXml(str(models_root() / "package.xml"))
-    parser.AddModelsFromUrl(MODEL_URL)
-    plant.Finalize()
-    return tuple(pad_contact_parameters(plant, scene_graph).items())
-
 
 
 def deepest_contact_point(surface, n_W, line_tolerance: float | None = None,
@@ -244,13 +156,11 @@ class ShapeReconstructor(LeafSystem):
         With contact results, the contact surface's vertices within this depth (m) of its
         deepest point are samples too (a line or flat contact: all on the object), thinned to
         ``sample_spacing`` (m) apart.
-    scene_graph : SceneGraph or SceneGraphInspector, optional
-        The plant's, to read the pads' contact parameters from (see
-        :func:`pad_contact_parameters`; without it, from the shipped gripper model).
     pad_modulus, pad_field_depth : float, optional
         The pads' hydroelastic modulus (Pa) and pressure-field depth (m), for the tactile
-        points' indentation correction (:meth:`indentation`); each, if given, overrides the
-        model's value for both pads (:attr:`pad_parameters`); ``pad_modulus=0`` turns the
+        points' indentation correction (:meth:`indentation`); by default the model's
+        (:func:`~drake_dxgrip.gripper.dxgrip_geometry`: ``pad_modulus`` and
+        ``cover_thickness``, read from ``dxgrip2.sdf``); ``pad_modulus=0`` turns the
         correction off.
     coverage_directions : int
     coverage_angle : float
@@ -262,7 +172,7 @@ class ShapeReconstructor(LeafSystem):
                  weighting: str = "samples",
                  min_normal_force: float = 1.0, start_time: float = 0.0,
                  line_tolerance: float = 5e-5, sample_spacing: float = 0.002,
-                 scene_graph=None, pad_modulus: float | None = None,
+                 pad_modulus: float | None = None,
                  pad_field_depth: float | None = None,
                  coverage_directions: int = 2000, coverage_angle: float = np.radians(8.0)):
         super().__init__()
@@ -289,14 +199,10 @@ class ShapeReconstructor(LeafSystem):
                                                 and pad_field_depth > 0):
             raise ExplorationError(f"pad_field_depth must be a finite depth > 0 m, got "
                                    f"{pad_field_depth}")
-        if pad_modulus == 0 or None not in (pad_modulus, pad_field_depth):
-            model = dict.fromkeys(SIDES, (math.nan, math.nan))  # nothing to read from it
-        else:
-            model = pad_contact_parameters(plant, scene_graph)
-        self._pad_parameters = {
-            side: (float(E if pad_modulus is None else pad_modulus),
-                   float(h if pad_field_depth is None else pad_field_depth))
-            for side, (E, h) in model.items()}
+        g = dxgrip_geometry()
+        self._pad_parameters = (
+            float(g.pad_modulus if pad_modulus is None else pad_modulus),
+            float(g.cover_thickness if pad_field_depth is None else pad_field_depth))
         self._directions = fibonacci_directions(int(coverage_directions))
         self._cos_coverage = float(np.cos(coverage_angle))
         # Scratch: overwritten from the `state` input before every use, so it carries no state.
@@ -426,7 +332,7 @@ class ShapeReconstructor(LeafSystem):
                     X_WS = self._plant.EvalBodyPoseInWorld(self._scratch, self._sensors[k])
                     points[k] = X_WS @ c_S
             if (points[0] is not None and points[1] is not None
-                    and any(E for E, _ in self._pad_parameters.values())):
+                    and self._pad_parameters[0]):
                 # The tactile point lies on the undeformed pad surface; the object's support
                 # point is the indentation deeper (hydroelastic paraboloid on a linear field:
                 # F = pi E R delta^2 / h, with R half the contacts' distance).
@@ -434,7 +340,7 @@ class ShapeReconstructor(LeafSystem):
                 for k in range(2):
                     port = self._side_force_ports[k]
                     F = float(port.Eval(context)[0]) if port.HasValue(context) else 0.0
-                    delta = self.indentation(max(F, 0.0), R_eff, SIDES[k])
+                    delta = self.indentation(max(F, 0.0), R_eff)
                     n_W = self._plant.EvalBodyPoseInWorld(
                         self._scratch, self._pads[k]).rotation().col(2)
                     points[k] = points[k] - delta * n_W
@@ -463,17 +369,16 @@ class ShapeReconstructor(LeafSystem):
         return points, extra, force
 
     @property
-    def pad_parameters(self) -> dict[str, tuple[float, float]]:
-        """``{side: (hydroelastic modulus (Pa), pressure-field depth (m))}`` of the pads, as
-        the indentation correction uses them (the model's, or the overrides)."""
-        return dict(self._pad_parameters)
+    def pad_parameters(self) -> tuple[float, float]:
+        """``(hydroelastic modulus (Pa), pressure-field depth (m))`` of the pads, as the
+        indentation correction uses them (the model's, or the overrides)."""
+        return self._pad_parameters
 
-    def indentation(self, normal_force: float, radius: float, side: str = "lower") -> float:
-        """Depth (m) to which an object of local radius ``radius`` (m) sinks into the ``side``
-        pad at ``normal_force`` (N): ``sqrt(F h / (pi E R))`` for the pad's linear pressure
-        field (modulus ``E``, field depth ``h``: :attr:`pad_parameters`); 0 without a
-        modulus."""
-        modulus, depth = self._pad_parameters[side]
+    def indentation(self, normal_force: float, radius: float) -> float:
+        """Depth (m) to which an object of local radius ``radius`` (m) sinks into a pad at
+        ``normal_force`` (N): ``sqrt(F h / (pi E R))`` for the pad's linear pressure field
+        (modulus ``E``, field depth ``h``: :attr:`pad_parameters`); 0 without a modulus."""
+        modulus, depth = self._pad_parameters
         if not modulus or radius <= 0:
             return 0.0
         return math.sqrt(normal_force * depth / (math.pi * modulus * radius))
