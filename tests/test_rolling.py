@@ -16,12 +16,14 @@ from drake_dxgrip.geometry import (
     geodesics,
 )
 from drake_dxgrip.geometry.harmonics import degree_order, n_coefficients
+from drake_dxgrip.geometry.rotations import wrap_angle
 from drake_dxgrip.rolling import (
     RollingState,
     angular_velocity,
     change_chart,
     geodesic_polygon_plane_path,
     pose_from_state,
+    resting_pose,
     roll_from_state,
     roll_on_plane,
     solve_angular_velocity,
@@ -41,20 +43,13 @@ def bumpy_surface(seed=3, degree=4, scale=0.02):
     return SphericalHarmonicSurface(coefficients)
 
 
-def wrap(angle):
-    return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
 def rotation_angle(R_a, R_b):
     return RotationMatrix(R_a.matrix().T @ R_b.matrix()).ToAngleAxis().angle()
 
 
-def resting_pose(surface, rpy, contact_xy=(0.0, 0.0)):
-    """X_PO with orientation ``rpy`` and the lowest point touching the plane at contact_xy."""
-    R_PO = RotationMatrix(RollPitchYaw(rpy)).matrix()
-    p_OC = surface.support_point(R_PO.T @ [0, 0, -1.0])
-    p_PO = np.array([contact_xy[0], contact_xy[1], 0.0]) - R_PO @ p_OC
-    return RigidTransform(RotationMatrix(R_PO), p_PO)
+def rest(surface, rpy, contact_xy=(0.0, 0.0)):
+    """X_PO with orientation ``rpy`` (rad) resting on the plane at ``contact_xy``."""
+    return resting_pose(surface, contact_xy, RotationMatrix(RollPitchYaw(rpy)))
 
 
 SURFACES = [Sphere(0.05), Ellipsoid(0.15, 0.12, 0.08), bumpy_surface()]
@@ -67,7 +62,7 @@ SURFACES = [Sphere(0.05), Ellipsoid(0.15, 0.12, 0.08), bumpy_surface()]
 def test_pose_and_state_round_trip(surface):
     rng = np.random.default_rng(0)
     for _ in range(10):
-        X_PO = resting_pose(surface, rng.uniform(-np.pi, np.pi, 3), rng.normal(size=2))
+        X_PO = rest(surface, rng.uniform(-np.pi, np.pi, 3), rng.normal(size=2))
         state = state_from_pose(surface, X_PO)
         X_back = pose_from_state(surface, state)
         assert np.allclose(X_back.GetAsMatrix4(), X_PO.GetAsMatrix4(), atol=1e-10)
@@ -98,7 +93,7 @@ def test_pose_from_state_rests_on_the_plane_with_contact_at_x():
 def test_rolling_along_a_straight_line_traces_the_geodesic(surface):
     rng = np.random.default_rng(1)
     for _ in range(4):
-        X_PO = resting_pose(surface, rng.uniform(-np.pi, np.pi, 3))
+        X_PO = rest(surface, rng.uniform(-np.pi, np.pi, 3))
         heading = rng.uniform(-np.pi, np.pi)
         length = 0.12
         end = length * np.array([np.cos(heading), np.sin(heading)])
@@ -169,13 +164,13 @@ def roll_around(surface, X_PO, vertices_O):
     start = state_from_pose(surface, X_PO)
     end = change_chart(surface, result.final_state, start.chart)
     assert np.allclose(end.u, start.u, atol=1e-8), "the contact did not come back"
-    return wrap(end.psi - start.psi), sides, turning, result
+    return wrap_angle(end.psi - start.psi), sides, turning, result
 
 
 def test_sphere_holonomy_equals_enclosed_area_over_r_squared():
     r = 0.05
     surface = Sphere(r)
-    X_PO = resting_pose(surface, [0.3, -0.2, 0.5])
+    X_PO = rest(surface, [0.3, -0.2, 0.5])
     p_OC = X_PO.rotation().matrix().T @ (-X_PO.translation())
     e1 = surface.geometry_at(p_OC).gauss_frame[:, 0]
     for size, sides in ((0.02, 3), (0.03, 4), (0.04, 5)):
@@ -208,7 +203,7 @@ def test_sphere_holonomy_equals_enclosed_area_over_r_squared():
 )
 def test_ellipsoid_holonomy_equals_integral_of_gaussian_curvature(axes, rpy):
     surface = Ellipsoid(*axes)
-    X_PO = resting_pose(surface, rpy)
+    X_PO = rest(surface, rpy)
     p_OC = X_PO.rotation().matrix().T @ (-X_PO.translation())
     rng = np.random.default_rng(int(1000 * axes[2]))
     geo = surface.geometry_at(p_OC)
@@ -238,7 +233,7 @@ def test_rolling_across_a_pole_does_not_depend_on_the_charts():
     default = Ellipsoid(*axes)
     other = Ellipsoid(*axes, charts=[DEFAULT_CHARTS[1], DEFAULT_CHARTS[2]])
     # O's z axis horizontal, along the plane's x: rolling along x passes over O's +-z poles.
-    X_PO = resting_pose(default, [np.pi / 2, 0.0, np.pi / 2 + 0.05])
+    X_PO = rest(default, [np.pi / 2, 0.0, np.pi / 2 + 0.05])
     state = change_chart(default, state_from_pose(default, X_PO), 0)
     path = [[0, 0], [0.25, 0.01], [0.5, -0.02], [0.3, 0.05]]
     a = roll_from_state(default, state, path)
@@ -255,7 +250,7 @@ def test_rolling_across_a_pole_does_not_depend_on_the_charts():
 
 @pytest.mark.parametrize("surface", SURFACES, ids=repr)
 def test_angular_velocity_matches_finite_differences_of_poses(surface):
-    X_PO = resting_pose(surface, [0.4, 0.9, -0.2])
+    X_PO = rest(surface, [0.4, 0.9, -0.2])
     state = state_from_pose(surface, X_PO)
     v_P = np.array([0.6, -0.8])
     h = 1e-5
@@ -315,7 +310,7 @@ def test_non_convex_object_that_would_touch_elsewhere_is_refused():
     coefficients[0] = 0.05 / Y00
     surface = SphericalHarmonicSurface(coefficients)
     assert not surface.is_convex
-    X_PO = resting_pose(surface, [0.0, 0.0, 0.0])
+    X_PO = rest(surface, [0.0, 0.0, 0.0])
     path = [[0, 0], [0.15, 0], [0.15, 0.1]]
     with pytest.raises(RollingError, match=r"stopped resting.*by s = .* m.* mm below the plane"):
         roll_on_plane(surface, X_PO, path)
