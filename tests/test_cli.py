@@ -1,5 +1,6 @@
-"""The ``dxgrip`` command line, every subcommand run in process as a user types it
-(``main(argv)``: exit code, stdout, stderr): demo, plan, simulate, explore and their errors."""
+"""The ``dxgrip`` command line, every subcommand run in process as a user types it (the
+``dxgrip`` fixture of conftest.py: exit code, stdout, stderr): demo, plan, simulate, explore
+and their errors."""
 
 import json
 from pathlib import Path
@@ -8,26 +9,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from drake_dxgrip.cli import main
-
 ELLIPSOID = (0.03, 0.025, 0.022)  # the explore scenario's object, semi-axes in metres
 TEST_SCENARIOS = Path(__file__).resolve().parent / "scenarios.yaml"  # Defaults, OneOfEverything
 
 
-def dxgrip(capsys, *argv):
-    """Run ``dxgrip ARGV``; returns (exit code, stdout, stderr)."""
-    capsys.readouterr()
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:  # argparse's usage errors
-        rc = exc.code
-    out = capsys.readouterr()
-    return rc, out.out, out.err
-
-
-def test_demo_prints_consistent_figures(tmp_path, capsys):
+def test_demo_prints_consistent_figures(tmp_path, dxgrip):
     plot = tmp_path / "demo.png"
-    rc, out, err = dxgrip(capsys, "demo", "--json", "--plot", plot)
+    rc, out, err = dxgrip("demo", "--json", "--plot", plot)
     assert rc == 0, err
     summary = json.loads(out)
     assert plot.stat().st_size > 10_000
@@ -46,18 +34,18 @@ def test_demo_prints_consistent_figures(tmp_path, capsys):
                                                         rel=0.02)
 
 
-def test_bad_arguments_get_the_usage(capsys):
-    rc, _, err = dxgrip(capsys, "demo", "--seed", "x")
+def test_bad_arguments_get_the_usage(dxgrip):
+    rc, _, err = dxgrip("demo", "--seed", "x")
     assert rc == 2 and "invalid int value" in err
 
 
-def test_plan_writes_plan_json_summary_and_plot(tmp_path, capsys):
+def test_plan_writes_plan_json_summary_and_plot(tmp_path, dxgrip):
     scenario = tmp_path / "s.yaml"
     scenario.write_text("object: sphere:0.05\n"
                         "goal: {contact: [0.1, 0.03], rpy_deg: [0, 30, 0]}\n"
                         "tolerance: {position: 0.002, angle_deg: 0.5}\n")
     out, plot = tmp_path / "plan.json", tmp_path / "plan.png"
-    rc, stdout, err = dxgrip(capsys, "plan", scenario, "--out", out, "--json", "--plot", plot)
+    rc, stdout, err = dxgrip("plan", scenario, "--out", out, "--json", "--plot", plot)
     assert rc == 0, err
     summary = json.loads(stdout)
     assert summary["moves"] <= summary["move_bound"]
@@ -70,51 +58,51 @@ def test_plan_writes_plan_json_summary_and_plot(tmp_path, capsys):
     assert np.array(data["plane_path"]).shape[1] == 2
     assert plot.stat().st_size > 10_000
     # The scenario text is merged over the file.
-    rc, _, err = dxgrip(capsys, "plan", scenario, "--scenario-text",
+    rc, _, err = dxgrip("plan", scenario, "--scenario-text",
                         "tolerance: {position: -1}", "--quiet")
     assert rc == 2 and "tolerance.position" in err
 
 
-def test_plan_takes_a_named_scenario_of_a_file_or_of_planning_yaml(tmp_path, capsys):
+def test_plan_takes_a_named_scenario_of_a_file_or_of_planning_yaml(tmp_path, dxgrip):
     scenarios = tmp_path / "mine.yaml"
     scenarios.write_text("near:\n  object: sphere:0.05\n  goal: {contact: [0.05, 0.0]}\n"
                          "far:\n  object: sphere:0.05\n  goal: {contact: [0.3, 0.0]}\n")
     out = tmp_path / "plan.json"
-    rc, stdout, err = dxgrip(capsys, "plan", scenarios, "--scenario", "near", "--json",
+    rc, stdout, err = dxgrip("plan", scenarios, "--scenario", "near", "--json",
                              "--quiet", "--out", out)
     assert rc == 0, err
     assert json.loads(out.read_text())["scenario"] == "near"
     assert json.loads(stdout)["position_error_m"] <= 0.005
     # Without a file, NAME is an entry of models/scenarios/planning.yaml; the scenario text is
     # merged over it (here refused: nothing is planned).
-    rc, _, err = dxgrip(capsys, "plan", "--scenario", "paper_corridor", "--scenario-text",
+    rc, _, err = dxgrip("plan", "--scenario", "paper_corridor", "--scenario-text",
                         "tolerance: {position: -1}", "--quiet")
     assert rc == 2
     assert ("scenario field 'tolerance.position' must be a positive number of metres, got "
             "-1.0") in err
-    rc, _, err = dxgrip(capsys, "plan", "--scenario", "corridor", "--quiet")
+    rc, _, err = dxgrip("plan", "--scenario", "corridor", "--quiet")
     assert rc == 2 and "has no scenario named 'corridor' (top-level keys: paper_corridor)" in err
-    rc, _, err = dxgrip(capsys, "plan", scenarios, "--scenario", "middle", "--quiet")
+    rc, _, err = dxgrip("plan", scenarios, "--scenario", "middle", "--quiet")
     assert rc == 2 and "has no scenario named 'middle' (top-level keys: far, near)" in err
-    rc, _, err = dxgrip(capsys, "plan", "--quiet")
+    rc, _, err = dxgrip("plan", "--quiet")
     assert rc == 2 and "needs a scenario file path, a scenario text, or both" in err
 
 
-def test_plan_with_a_bare_scenario_name_still_works_with_a_deprecation_note(capsys):
-    rc, _, err = dxgrip(capsys, "plan", "paper_corridor", "--scenario-text",
+def test_plan_with_a_bare_scenario_name_still_works_with_a_deprecation_note(dxgrip):
+    rc, _, err = dxgrip("plan", "paper_corridor", "--scenario-text",
                         "tolerance: {position: -1}", "--quiet")
     assert rc == 2 and "'tolerance.position'" in err  # paper_corridor was loaded
     assert err.splitlines()[0] == ("dxgrip plan: a scenario name as the scenario file is "
                                    "deprecated: use --scenario paper_corridor")
-    rc, _, err = dxgrip(capsys, "plan", "paper_corridor", "--scenario", "paper_corridor")
+    rc, _, err = dxgrip("plan", "paper_corridor", "--scenario", "paper_corridor")
     assert rc == 2 and "scenario file 'paper_corridor' does not exist" in err
 
 
-def test_plan_shows_the_deprecations_of_an_old_scenario_file(tmp_path, capsys):
+def test_plan_shows_the_deprecations_of_an_old_scenario_file(tmp_path, dxgrip):
     old = tmp_path / "old.yaml"
     old.write_text("object: {sphere: 0.05}\ngoal: {contact: [0.05, 0.0]}\n"
                    "planner: {time_limit_s: 5.0}\n")
-    rc, stdout, err = dxgrip(capsys, "plan", old, "--json", "--quiet")
+    rc, stdout, err = dxgrip("plan", old, "--json", "--quiet")
     assert rc == 0, err
     assert ("dxgrip plan: DeprecationWarning: scenario field 'object' as a mapping is deprecated: "
             "write the object spec, 'object: sphere:0.05'") in err
@@ -123,25 +111,25 @@ def test_plan_shows_the_deprecations_of_an_old_scenario_file(tmp_path, capsys):
     assert json.loads(stdout)["object"] == "Sphere(radius=0.05)"
 
 
-def test_simulate_without_a_scenario_simulates_the_defaults(capsys):
-    rc, out, err = dxgrip(capsys, "simulate", "--duration", "0.05", "--json", "--quiet")
+def test_simulate_without_a_scenario_simulates_the_defaults(dxgrip):
+    rc, out, err = dxgrip("simulate", "--duration", "0.05", "--json", "--quiet")
     assert rc == 0, err
     summary = json.loads(out)
     assert summary["scenario"] == "Defaults" and summary["object"] == "sphere:0.025"
     assert summary["sim_time_s"] == pytest.approx(0.05)
 
 
-def test_simulate_takes_a_named_scenario_of_a_file(capsys):
-    rc, out, err = dxgrip(capsys, "simulate", TEST_SCENARIOS, "--scenario", "OneOfEverything",
+def test_simulate_takes_a_named_scenario_of_a_file(dxgrip):
+    rc, out, err = dxgrip("simulate", TEST_SCENARIOS, "--scenario", "OneOfEverything",
                           "--duration", "0.05", "--json", "--quiet")
     assert rc == 0, err
     assert json.loads(out)["object"] == "ellipsoid:0.03,0.025,0.02"
-    rc, _, err = dxgrip(capsys, "simulate", "--scenario", "OneOfEverything", "--quiet")
+    rc, _, err = dxgrip("simulate", "--scenario", "OneOfEverything", "--quiet")
     assert rc == 2 and "no station scenario named 'OneOfEverything'" in err
 
 
-def test_simulate_shows_the_deprecation_of_an_old_key(capsys):
-    rc, out, err = dxgrip(capsys, "simulate", "--scenario", "hold_sphere", "--scenario-text",
+def test_simulate_shows_the_deprecation_of_an_old_key(dxgrip):
+    rc, out, err = dxgrip("simulate", "--scenario", "hold_sphere", "--scenario-text",
                           "duration_s: 0.05", "--json", "--quiet")
     assert rc == 0, err
     assert json.loads(out)["sim_time_s"] == pytest.approx(0.05)
@@ -149,9 +137,9 @@ def test_simulate_shows_the_deprecation_of_an_old_key(capsys):
             "write 'duration' (same value and units) (in --scenario-text)") in err
 
 
-def test_simulate_prints_the_summary_and_writes_a_replay(tmp_path, capsys):
+def test_simulate_prints_the_summary_and_writes_a_replay(tmp_path, dxgrip):
     html = tmp_path / "replay.html"
-    rc, out, err = dxgrip(capsys, "simulate", "--scenario", "roll_sphere", "--object",
+    rc, out, err = dxgrip("simulate", "--scenario", "roll_sphere", "--object",
                           "sphere:0.024", "--duration", "0.2", "--json", "--html", html,
                           "--quiet")
     assert rc == 0, err
@@ -164,15 +152,15 @@ def test_simulate_prints_the_summary_and_writes_a_replay(tmp_path, capsys):
         assert np.array(summary["poses"][body]["initial"]).shape == (4, 4)
         assert np.array(summary["poses"][body]["final"]).shape == (4, 4)
     assert html.stat().st_size > 100_000
-    rc, _, err = dxgrip(capsys, "simulate", "--scenario", "hold_sphere", "--scenario-text",
+    rc, _, err = dxgrip("simulate", "--scenario", "hold_sphere", "--scenario-text",
                         "object_mas: 1")
     assert rc == 2
     assert "unknown key 'object_mas' in the scenario (known keys: plant_config" in err
     assert err.rstrip().endswith("(in --scenario-text)")
 
 
-def test_explore_reports_too_little_coverage_and_keeps_the_samples(tmp_path, capsys):
-    rc, out, err = dxgrip(capsys, "explore", "--object", "sphere:0.025", "--duration", "1.5",
+def test_explore_reports_too_little_coverage_and_keeps_the_samples(tmp_path, dxgrip):
+    rc, out, err = dxgrip("explore", "--object", "sphere:0.025", "--duration", "1.5",
                           "--json", "--quiet", "--scenario-text",
                "{grasp: {initial_separation: 0.0505}, "
                "exploration: {degree: 12, weighting: samples}}",
@@ -185,10 +173,10 @@ def test_explore_reports_too_little_coverage_and_keeps_the_samples(tmp_path, cap
     assert not (tmp_path / "r.npz").exists()
 
 
-def test_explore_reports_a_jaw_command_beyond_the_crank_limits(capsys):
+def test_explore_reports_a_jaw_command_beyond_the_crank_limits(dxgrip):
     """A 24 mm ball: at its 22 mm grasp the jaws reach about 30 mm of offset, and the gait's
     34 mm sweeps ask for more.  The run goes on (the cranks' stops hold) and says when."""
-    rc, out, err = dxgrip(capsys, "explore", "--object", "sphere:0.012", "--duration", "2.5",
+    rc, out, err = dxgrip("explore", "--object", "sphere:0.012", "--duration", "2.5",
                           "--json", "--quiet", "--scenario-text",
                           "{grasp: {initial_separation: 0.026}, exploration: {degree: 2}}")
     summary = json.loads(out)
@@ -199,23 +187,23 @@ def test_explore_reports_a_jaw_command_beyond_the_crank_limits(capsys):
     assert "beyond its joint range" in err
 
 
-def test_explore_rejects_bad_exploration_settings(capsys):
-    rc, out, err = dxgrip(capsys, "explore", "--scenario-text",
+def test_explore_rejects_bad_exploration_settings(dxgrip):
+    rc, out, err = dxgrip("explore", "--scenario-text",
                           "{exploration: {regularization: '-1'}}", "--duration", "1.0", "--quiet")
     assert rc == 2
     assert "exploration.regularization" in err
-    rc, out, err = dxgrip(capsys, "explore", "--scenario-text", "{exploration: {weighting: cells}}",
+    rc, out, err = dxgrip("explore", "--scenario-text", "{exploration: {weighting: cells}}",
                "--duration", "1.0", "--quiet")
     assert rc == 2
     assert "'exploration.weighting': weighting must be one of samples, directions, got 'cells'" \
         in err
 
 
-def test_explore_reports_a_lost_grasp_and_fits_the_samples_taken(tmp_path, capsys):
+def test_explore_reports_a_lost_grasp_and_fits_the_samples_taken(tmp_path, dxgrip):
     """The jaws may not close below 47 mm: once the ellipsoid rolls to show its 44 mm width the
     squeeze vanishes, the grasp is lost, the run stops and what was sampled is still fitted."""
     npz, html = tmp_path / "recon.npz", tmp_path / "explore.html"
-    rc, out, err = dxgrip(capsys, "explore", "--duration", "8", "--json", "--quiet", "--out", npz,
+    rc, out, err = dxgrip("explore", "--duration", "8", "--json", "--quiet", "--out", npz,
                "--html", str(html), "--mesh", str(tmp_path / "recon.obj"),
                "--scenario-text", "{R_FO_rpy_deg: [90, 0, 0], grasp: "
                "{initial_separation: 0.0505, min_separation: 0.047}}")
