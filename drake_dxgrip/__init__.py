@@ -4,7 +4,8 @@ Layers, lowest first; a module imports only from its own layer and the ones belo
 (``tests/test_layers.py`` enforces it):
 
 0. :mod:`~drake_dxgrip.errors`, :mod:`~drake_dxgrip.resources` (shipped files),
-   :mod:`~drake_dxgrip.yaml_loading` (typed YAML with field-naming errors);
+   :mod:`~drake_dxgrip.yaml_loading` (typed YAML with field-naming errors),
+   :mod:`~drake_dxgrip.outputs` (output files: paths checked before the work, atomic writes);
 1. :mod:`~drake_dxgrip.geometry` (surfaces, charts, geodesics, harmonics, the Fibonacci lattice,
    rotation helpers), :mod:`~drake_dxgrip.rolling` (rolling without slip or spin, the
    two-contact angular velocity), :mod:`~drake_dxgrip.objects` (the object language: a spec
@@ -18,9 +19,9 @@ Layers, lowest first; a module imports only from its own layer and the ones belo
 5. :mod:`~drake_dxgrip.scenario` (the station scenario) and :mod:`~drake_dxgrip.station`
    (the Diagram builders);
 6. :mod:`~drake_dxgrip.runs`: the only place a ``Simulator`` is made (simulate, measure a
-   roll, explore);
-7. :mod:`~drake_dxgrip.cli`, :mod:`~drake_dxgrip.demo`, :mod:`~drake_dxgrip.plotting` and the
-   notebooks.
+   roll, explore), and :mod:`~drake_dxgrip.visualization` (Meshcat on localhost, framing);
+7. :mod:`~drake_dxgrip.cli`, :mod:`~drake_dxgrip.console` (progress, summaries),
+   :mod:`~drake_dxgrip.demo`, :mod:`~drake_dxgrip.plotting` and the notebooks.
 """
 
 import sys as _sys
@@ -29,16 +30,42 @@ from pathlib import Path as _Path
 from drake_dxgrip.errors import (
     ControllerError,
     DxGripError,
+    ExplorationError,
     GeometryError,
     GripperError,
     ObjectModelError,
+    OutputError,
     PlanningError,
+    ReconstructionError,
     RollingError,
     ScenarioError,
     SensorError,
 )
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    """The version, whose one source is ``pyproject.toml``'s ``[project] version``: the
+    installed distribution's metadata (written from it by pip), or, in a source checkout that
+    was never installed, ``pyproject.toml`` itself; ``0+unknown`` when neither is there."""
+    import importlib.metadata
+
+    try:
+        return importlib.metadata.version("drake-dxgrip")
+    except importlib.metadata.PackageNotFoundError:
+        pass
+    import re
+
+    pyproject = _Path(__file__).resolve().parent.parent / "pyproject.toml"
+    try:
+        text = pyproject.read_text(encoding="utf-8")
+    except OSError:
+        return "0+unknown"
+    project = re.search(r"^\[project\]\s*$(.*?)(?=^\[|\Z)", text, re.M | re.S)
+    found = project and re.search(r'^version\s*=\s*"([^"]+)"', project.group(1), re.M)
+    return found.group(1) if found else "0+unknown"
+
+
+__version__ = _version()
 
 
 class _SourceCheckoutFolders:
@@ -81,10 +108,13 @@ if not any(getattr(f, "__name__", "") == "_SourceCheckoutFolders" for f in _sys.
 __all__ = [
     "ControllerError",
     "DxGripError",
+    "ExplorationError",
     "GeometryError",
     "GripperError",
     "ObjectModelError",
+    "OutputError",
     "PlanningError",
+    "ReconstructionError",
     "RollingError",
     "ScenarioError",
     "SensorError",

@@ -8,10 +8,18 @@ Subcommands:
   among obstacles (``--json`` summary on stdout, ``--plot plan.png``, ``--scenario-text`` YAML
   merged over the scenario).
 - ``dxgrip simulate [SCENARIO.yaml] [--scenario NAME]``: simulate the DxGrip-II station
-  (``--object SPEC``, ``--duration``, ``--meshcat``, ``--html out.html``, ``--json``).
+  (``--object SPEC``, ``--duration``, ``--meshcat`` on localhost, ``--meshcat-host HOST``,
+  ``--wait``, ``--html out.html``, ``--json``).
 - ``dxgrip explore [SCENARIO.yaml] [--scenario explore|explore_tactile|NAME]``: roll an object
   between the pads, estimate its pose, fit its shape (``--out recon.npz``, ``--mesh
   recon.obj``, ``--plot``, ``--html``, ``--json``: samples, coverage, accuracy, pose drift).
+- ``dxgrip scenarios``: the named scenarios of every kind, the command each is made for and a
+  one-line description (the first sentence of the YAML comment above its entry).
+- ``dxgrip --version``: the versions of dxgrip and of Drake.
+
+Long commands show their progress on stderr (tqdm: a bar as wide as the terminal, or a few
+plain lines when stderr is not a terminal; ``--quiet`` silences it).  ``--json`` summaries keep
+vectors and pose matrices on one line each.
 
 Scenario names mean the same for the three: ``--scenario NAME`` is an entry of SCENARIO.yaml,
 or, without a file, of the command's file of named scenarios (``models/scenarios/
@@ -25,47 +33,35 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
+import traceback
 import warnings
 from pathlib import Path
 
+from drake_dxgrip.console import Progress, explore_text, json_text, wrote
 from drake_dxgrip.errors import DxGripError, ScenarioError
 
 
 def _demo(args) -> int:
     from drake_dxgrip.demo import format_summary, run_demo, summary_dict
 
-    summary = run_demo(plot_path=None if args.no_plot else args.plot, seed=args.seed,
-                       plan=not args.no_plan, simulate=not args.no_simulate)
+    plot = None if args.no_plot else args.plot
+    outputs = _check_outputs(args, [("--plot", plot, "png")])
+    progress = Progress(enabled=not args.quiet, desc="demo")
+    try:
+        summary = run_demo(plot_path=plot, seed=args.seed,
+                           plan=not args.no_plan, simulate=not args.no_simulate,
+                           progress=progress,
+                           write=lambda path, writer: outputs.write("--plot", writer))
+    finally:
+        progress.close()
     if args.json:
-        print(json.dumps(summary_dict(summary), indent=2))
+        print(json_text(summary_dict(summary)))
     else:
         print("drake-dxgrip demo: manipulation by rolling, from kinematics to Drake\n")
         print(format_summary(summary))
-    return 0
-
-
-class _Progress:
-    """A one-line progress display on stderr (a bar on a terminal, lines otherwise)."""
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled
-        self.tty = sys.stderr.isatty()
-
-    def __call__(self, done: int, total: int, message: str):
-        if not self.enabled:
-            return
-        width = 24
-        filled = int(width * done / max(total, 1))
-        line = f"[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {message}"
-        if self.tty:
-            print("\r" + line[:110].ljust(110), end="", file=sys.stderr, flush=True)
-        else:
-            print(line, file=sys.stderr, flush=True)
-
-    def close(self):
-        if self.enabled and self.tty:
-            print(file=sys.stderr)
+    return _output_status(outputs)
 
 
 def _load_scenario(command: str, load):
@@ -86,13 +82,41 @@ def _load_scenario(command: str, load):
                           file=sys.stderr)
 
 
+def _check_outputs(args, options, *, scenario_file=None, object_spec=None):
+    """The command's output files (:class:`~drake_dxgrip.outputs.Outputs`), every path of
+    ``options`` (``[(option, path or None, kind), ...]``, e.g. ``("--out", args.out,
+    "json")``) checked now, before the work: an :class:`~drake_dxgrip.errors.OutputError`
+    (exit 2) for a path that cannot or must not be written, among them the scenario file and
+    the object's file (``mesh:PATH``, ``harmonics:PATH.npz``) that the command reads."""
+    from drake_dxgrip.objects import parse_object_spec
+    from drake_dxgrip.outputs import Outputs
+
+    inputs = [("scenario file", scenario_file)]
+    if object_spec:
+        try:
+            spec = parse_object_spec(object_spec)
+        except DxGripError:  # the scenario's own check reports it
+            spec = None
+        if spec is not None and spec.path is not None:
+            inputs.append((f"object file ({spec.kind})", spec.path))
+    outputs = Outputs(args.command, inputs, debug=args.debug)
+    for option, path, kind in options:
+        outputs.add(option, path, kind)
+    return outputs
+
+
+def _output_status(outputs, code: int = 0) -> int:
+    """``code``, or 1 if an output could not be written (the work was done and its summary
+    printed; each failure was said on stderr)."""
+    return 1 if outputs.failed and code == 0 else code
+
+
 def _plan(args) -> int:
     import numpy as np
 
     from drake_dxgrip.planners.rolling_planner import plan_rolling
     from drake_dxgrip.planners.scenario import load_scenario
     from drake_dxgrip.resources import models_path
-    from drake_dxgrip.rolling import roll_on_plane
 
     path, name = args.scenario_file, args.scenario
     if path and not Path(path).exists() and not path.endswith((".yaml", ".yml")):
@@ -105,13 +129,20 @@ def _plan(args) -> int:
         path, name = None, path
     if path is None and name is not None:
         path = models_path("scenarios", "planning.yaml")
+    if path is None and args.scenario_text is None:
+        from drake_dxgrip.planners.scenario import named_scenarios
+
+        raise ScenarioError(f"no scenario given: give a SCENARIO_FILE, --scenario NAME (named "
+                            f"ones: {', '.join(named_scenarios())}) or --scenario-text YAML")
     scenario = _load_scenario("plan", lambda: load_scenario(
         path, text=None if args.scenario_text is None else [("--scenario-text",
                                                               args.scenario_text)],
         scenario_name=name))
+    outputs = _check_outputs(args, [("--out", args.out, "json"), ("--plot", args.plot, "png")],
+                             scenario_file=path, object_spec=scenario.object)
     surface = scenario.make_surface()
     obstacles = scenario.make_obstacles(surface)
-    progress = _Progress(enabled=not args.quiet)
+    progress = Progress(enabled=not args.quiet, desc="plan")
     try:
         plan = plan_rolling(surface, scenario.start_pose(surface), scenario.goal_pose(surface),
                             obstacles, position_tolerance=scenario.tolerance.position,
@@ -124,32 +155,46 @@ def _plan(args) -> int:
     data["object"] = repr(surface)
     data["tolerance"] = {"position_m": scenario.tolerance.position,
                          "angle_deg": scenario.tolerance.angle_deg}
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(data, f, indent=1)
-    if args.plot:
-        from drake_dxgrip.plotting import plot_contact_paths
-
-        rolled = roll_on_plane(surface, plan.start_pose, plan.plane_path)
-        plot_contact_paths(
-            surface, [rolled], ["plan"], args.plot, obstacles=obstacles,
-            markers={"start": plan.plane_path[0],
-                     "goal": np.asarray(scenario.goal.contact, float)},
-            title=f"{surface!r}: {plan.moves} moves, {plan.path_length_m:.2f} m rolled, "
-                  f"final error {plan.position_error_m * 1e3:.2f} mm / "
-                  f"{np.rad2deg(plan.angle_error_rad):.3f} deg",
-        )
+    outputs.write("--out", lambda p: p.write_text(json.dumps(data, indent=1), encoding="utf-8"))
+    outputs.write("--plot", lambda p: _plot_plan(p, surface, plan, obstacles, scenario,
+                                                 quiet=args.quiet))
     summary = {k: data[k] for k in ("planning_time_s", "moves", "move_bound", "path_length_m",
                                     "position_error_m", "angle_error_deg", "waypoints")}
-    summary.update(out=args.out, plot=args.plot, object=data["object"])
+    summary.update(out=outputs.path("--out"), plot=outputs.path("--plot"),
+                   object=data["object"])
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json_text(summary))
     else:
         print(f"planned in {plan.planning_time_s:.2f} s: {plan.moves} moves (bound "
               f"{plan.move_bound}), {plan.path_length_m:.3f} m of rolling; final error "
-              f"{plan.position_error_m * 1e3:.3f} mm, {np.rad2deg(plan.angle_error_rad):.4f} deg"
-              + (f"; wrote {args.out}" if args.out else ""))
-    return 0
+              f"{plan.position_error_m * 1e3:.3f} mm, {np.rad2deg(plan.angle_error_rad):.4f} deg")
+        print(wrote({outputs.path("--out"): "the plan, JSON",
+                      outputs.path("--plot"): "its plot"})
+              or ("wrote no file" if outputs.failed else
+                  "wrote no file (--out PLAN.json keeps the plan, --plot PLAN.png draws it)"))
+    return _output_status(outputs)
+
+
+def _plot_plan(path_png, surface, plan, obstacles, scenario, *, quiet: bool) -> None:
+    """``dxgrip plan --plot``: roll the plan (the trace and poses of the plot; a progress bar,
+    since 2,700 moves take some seconds) and draw it."""
+    import numpy as np
+
+    from drake_dxgrip.demo import roll_with_progress
+    from drake_dxgrip.plotting import plot_plan
+
+    progress = Progress(enabled=not quiet, desc="plot")
+    try:
+        rolled = roll_with_progress(surface, plan.start_pose, plan.plane_path,
+                                    progress=lambda done, total, message: progress(
+                                        done, total, f"rolling the plan, {message}"))
+    finally:
+        progress.close()
+    plot_plan(surface, plan, rolled, path_png, obstacles=obstacles,
+              goal_contact=np.asarray(scenario.goal.contact, float),
+              title=f"{surface!r}: {plan.moves} moves, {plan.path_length_m:.2f} m rolled, "
+                    f"final error {plan.position_error_m * 1e3:.2f} mm, "
+                    f"{np.rad2deg(plan.angle_error_rad):.3f} deg")
 
 
 def _station_scenario(args, default_name):
@@ -176,16 +221,43 @@ def _station_scenario(args, default_name):
     return _load_scenario(command, lambda: load_named_station_scenario(name, text=extra))
 
 
-def _meshcat(args):
-    """A Meshcat for --meshcat (its address on stderr) or --html, else None."""
-    if not (args.meshcat or args.html):
-        return None
-    from pydrake.geometry import Meshcat
+def _live_meshcat(args) -> bool:
+    """Whether the user asked for a live viewer (--meshcat, or what implies it)."""
+    return bool(args.meshcat or args.meshcat_host is not None or args.wait)
 
-    meshcat = Meshcat()
-    if args.meshcat:
-        print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr)
+
+def _meshcat(args):
+    """The Meshcat of the command, else None: a live viewer for --meshcat (or --meshcat-host,
+    --wait), its address on stderr, listening on localhost unless --meshcat-host says
+    otherwise; for --html alone a replay recorder nobody is told of.
+
+    Drake 1.51.1 has no Meshcat without a server (its constructor always starts one, and
+    ``StaticHtml()`` is assembled on the server's thread), so the replay-only one listens too:
+    on localhost, on a port the system picks (never one of the 7000s a live viewer takes)."""
+    from drake_dxgrip.visualization import ALL_INTERFACES, LOCALHOST, exposed, make_meshcat
+
+    if not _live_meshcat(args):
+        return make_meshcat(LOCALHOST, port=0) if args.html else None
+    host = LOCALHOST if args.meshcat_host is None else args.meshcat_host
+    meshcat = make_meshcat(host)
+    if host in ALL_INTERFACES:
+        note = " (listening on every interface: anyone who can reach this machine can view " \
+               "and control it)"
+    elif exposed(host):
+        note = f" (listening on {host}: reachable from other machines)"
+    else:
+        note = ""
+    print(f"Meshcat: {meshcat.web_url()}{note}", file=sys.stderr)
     return meshcat
+
+
+def _wait(args, meshcat) -> None:
+    """--wait: keep the live Meshcat open until the user presses Enter or Ctrl-C (at once
+    without a terminal on stdin)."""
+    if args.wait and meshcat is not None:
+        from drake_dxgrip.visualization import wait_for_user
+
+        wait_for_user(meshcat)
 
 
 def _explore(args) -> int:
@@ -193,63 +265,74 @@ def _explore(args) -> int:
     from drake_dxgrip.runs import run_exploration, save_reconstruction, show_reconstruction
 
     scenario = _station_scenario(args, "explore")
+    outputs = _check_outputs(args, [("--out", args.out, "npz"), ("--mesh", args.mesh, "mesh"),
+                                    ("--plot", args.plot, "png"), ("--html", args.html, "html")],
+                             scenario_file=args.scenario_file, object_spec=scenario.object)
     meshcat = _meshcat(args)
-    bar = _Progress(enabled=not args.quiet)
+    bar = Progress(enabled=not args.quiet, desc="explore")
     result = run_exploration(scenario, meshcat=meshcat, progress=lambda t, total: bar(
-        int(round(100 * t / total)), 100, f"t = {t:.1f} s of {total:.1f} s"))
+        t, total, f"t = {t:.1f} s of {total:.1f} s"))
     bar.close()
     if meshcat is not None and result.fit is not None and result.X_WE is not None:
         show_reconstruction(meshcat, result)
-    if meshcat is not None and args.html:
-        with open(args.html, "w") as f:
-            f.write(meshcat.StaticHtml())
+    if meshcat is not None:
+        outputs.write("--html", lambda p: p.write_text(meshcat.StaticHtml(), encoding="utf-8"))
     if result.fit is not None:
-        if args.out:
-            save_reconstruction(args.out, result, scenario)
-        if args.mesh and result.X_OE is not None:
-            reconstruction_mesh(result.fit, result.X_OE).export(args.mesh)
-        if args.plot and result.X_OE is not None:
+        outputs.write("--out", lambda p: save_reconstruction(p, result, scenario))
+        if result.X_OE is not None:
             from drake_dxgrip.plotting import plot_reconstruction
 
-            plot_reconstruction(result, scenario.object, args.plot)
+            outputs.write("--mesh", lambda p: reconstruction_mesh(result.fit, result.X_OE)
+                          .export(p))
+            outputs.write("--plot", lambda p: plot_reconstruction(result, scenario.object, p))
     summary = {"scenario": args.scenario_file or args.scenario or "explore",
                "object": scenario.object, **result.summary(),
-               "out": args.out, "mesh": args.mesh, "html": args.html, "plot": args.plot}
+               **{key: outputs.path(f"--{key}") for key in ("out", "mesh", "html", "plot")}}
     if args.json:
-        print(json.dumps(summary, indent=1))
+        print(json_text(summary))
     else:
-        for key, value in summary.items():
-            print(f"{key:>24}: {value}")
+        print(explore_text(summary))
     if result.grasp_lost_at is not None:
-        print(f"dxgrip explore: the grasp was lost at t = {result.grasp_lost_at:.3f} s; "
-              f"the {result.samples} samples taken until then were kept", file=sys.stderr)
+        print(f"dxgrip explore: the grasp was lost at t = {result.grasp_lost_at:.3f} s "
+              f"({result.grasp_lost_reason}); the {result.samples} samples taken until then "
+              f"were kept", file=sys.stderr)
     if result.jaw_beyond_limits_at is not None:
         print(f"dxgrip explore: from t = {result.jaw_beyond_limits_at:.3f} s the jaw command "
               f"needed a crank beyond its joint range (the jaws lagged it at the hard stops)",
               file=sys.stderr)
+    if result.grasp_failure:  # never established: nothing was explored
+        print(f"dxgrip explore: {result.grasp_failure}", file=sys.stderr)
+        _wait(args, meshcat)
+        return 1
     if result.fit is None:
         print(f"dxgrip explore: no reconstruction: {result.fit_error}", file=sys.stderr)
+        _wait(args, meshcat)
         return 1
     for warning in result.fit.warnings:
         print(f"dxgrip explore: warning: {warning}", file=sys.stderr)
-    return 0
+    _wait(args, meshcat)
+    return _output_status(outputs)
 
 
 def _simulate(args) -> int:
+    import numpy as np
+
     from drake_dxgrip.runs import simulate
 
     scenario = _station_scenario(args, None)
+    outputs = _check_outputs(args, [("--html", args.html, "html")],
+                             scenario_file=args.scenario_file,
+                             object_spec=scenario.object)
     meshcat = _meshcat(args)
-    progress = _Progress(enabled=not args.quiet)
-    steps = 100
+    progress = Progress(enabled=not args.quiet, desc="simulate")
     try:
-        result = simulate(scenario, meshcat, record=bool(args.html), progress=lambda t, total:
-                          progress(int(round(steps * t / total)), steps, f"t = {t:.2f} s"))
+        result = simulate(scenario, meshcat, record=bool(args.html or args.wait),
+                          progress=lambda t, total:
+                          progress(t, total, f"t = {t:.2f} s of {total:.2f} s"))
     finally:
         progress.close()
-    if meshcat is not None and args.html:
-        with open(args.html, "w") as f:
-            f.write(meshcat.StaticHtml())
+    if meshcat is not None:
+        outputs.write("--html", lambda p: p.write_text(meshcat.StaticHtml(), encoding="utf-8"))
     summary = {
         "scenario": args.scenario_file or args.scenario or "Defaults",
         "object": scenario.object,
@@ -257,22 +340,152 @@ def _simulate(args) -> int:
         "wall_time_s": result.wall_time,
         "realtime_rate": result.realtime_rate,
         "grasp_mode": result.grasp_mode,
+        "grasp_established_at_s": result.grasp_established_at,
         "grasp_lost_at_s": result.grasp_lost_at,
+        "grasp_lost_reason": result.grasp_lost_reason or None,
+        "grasp_failure": result.grasp_failure or None,
         "grasp_force_n": result.grasp_force,
+        "object_width_m": result.object_width,
+        "initial_separation_m": result.initial_separation,
         "poses": {k: {"initial": result.initial_poses[k].GetAsMatrix4().tolist(),
                       "final": v.GetAsMatrix4().tolist()}
                   for k, v in result.final_poses.items()},
-        "html": args.html,
+        "html": outputs.path("--html"),
     }
     if args.json:
-        print(json.dumps(summary, indent=1))
+        print(json_text(summary))
     else:
-        lost_at = result.grasp_lost_at
+        lost_at, established_at = result.grasp_lost_at, result.grasp_established_at
+        moved = np.linalg.norm(result.final_poses["object"].translation()
+                               - result.initial_poses["object"].translation())
         print(f"simulated {result.sim_time:.2f} s in {result.wall_time:.2f} s "
-              f"({result.realtime_rate:.2f}x real time); grasp force "
-              f"{result.grasp_force:.2f} N"
+              f"({result.realtime_rate:.2f}x real time); "
+              + ("grasp NOT ESTABLISHED" if established_at is None else
+                 f"grasp established at {established_at:.3f} s")
+              + f", grasp force {result.grasp_force:.2f} N"
               + (f"; GRASP LOST at {lost_at:.3f} s" if lost_at is not None else "")
-              + (f"; wrote {args.html}" if args.html else ""))
+              + f"; the object moved {moved * 1e3:.1f} mm"
+              + (f"; wrote {outputs.path('--html')}" if outputs.path("--html") else ""))
+    rc = _output_status(outputs, _simulate_grasp_exit_code(result))
+    _wait(args, meshcat)
+    return rc
+
+
+def _simulate_grasp_exit_code(result) -> int:
+    """1, with a line on stderr, for a grasp that did not form or was lost; else 0."""
+    if result.grasp_failure:
+        print(f"dxgrip simulate: {result.grasp_failure}", file=sys.stderr)
+        return 1
+    if result.grasp_lost_at is not None:
+        print(f"dxgrip simulate: the grasp was lost at t = {result.grasp_lost_at:.3f} s "
+              f"(established at {result.grasp_established_at:.3f} s): "
+              f"{result.grasp_lost_reason}; the object is no longer held", file=sys.stderr)
+        return 1
+    return 0
+
+
+#: Every form of an object spec (drake_dxgrip.objects), as ``--object`` takes them.
+OBJECT_FORMS = ("sphere:R", "ellipsoid:A,B,C", "cone_sphere[:R,H,ALPHA_DEG]",
+                "harmonics:C0,C1,...", "harmonics:PATH.npz", "mesh:PATH")
+_OBJECT_HELP = (
+    "the object, in metres: sphere:R; ellipsoid:A,B,C (semi-axes along the object's x, y, z); "
+    "cone_sphere[:R,H,ALPHA_DEG] (the paper's Fig. 16: a ball of radius R cut by a cone of "
+    "half-angle ALPHA_DEG degrees whose apex is H below the centre; default 0.025,0.025,45); "
+    "harmonics:C0,C1,... (spherical-harmonic coefficients of the radius, ordered l*l + l + m); "
+    "harmonics:PATH.npz (an array 'coefficients'); mesh:PATH (a watertight mesh file)")
+
+
+def _version_text() -> str:
+    """``dxgrip --version``: this package's version and Drake's."""
+    import importlib.metadata
+
+    from drake_dxgrip import __version__
+
+    try:
+        drake = importlib.metadata.version("drake")
+    except importlib.metadata.PackageNotFoundError:  # a Drake built from source
+        import pydrake
+
+        drake = getattr(pydrake, "__version__", "unknown version")
+    return f"dxgrip {__version__} (drake {drake})"
+
+
+def _scenario_descriptions(path) -> dict:
+    """``{name: description}`` of a file of named scenarios: each top-level entry's
+    description is the first sentence of the block of ``#`` comment lines right above it
+    (example command lines left out), "" for an entry without one."""
+    import re
+
+    described, block = {}, []
+    for line in Path(path).read_text(encoding="utf-8").splitlines():
+        if line.startswith("#"):
+            text = line.lstrip("#").strip()
+            block.append("" if text.startswith("dxgrip ") else text)
+            continue
+        entry = re.match(r"([A-Za-z0-9][\w.-]*)\s*:", line)
+        if entry:
+            prose = " ".join(" ".join(block).split())
+            described[entry.group(1)] = re.split(r"(?<=[.!?])\s+(?=[A-Z])", prose,
+                                                 maxsplit=1)[0]
+        block = []
+    return described
+
+
+def _named_scenarios() -> list:
+    """Every named scenario: ``{"name", "kind", "file", "commands", "description"}``; a
+    station scenario with an ``exploration`` block is made for ``explore``, the others for
+    ``simulate`` (both commands take every station scenario)."""
+    import yaml
+
+    from drake_dxgrip.planners.scenario import named_scenarios
+    from drake_dxgrip.resources import models_path
+    from drake_dxgrip.scenario import named_station_scenarios
+
+    out = []
+    for kind, filename, names in (("planning", "planning.yaml", named_scenarios()),
+                                  ("station", "station.yaml", named_station_scenarios())):
+        path = models_path("scenarios", filename)
+        described = _scenario_descriptions(path)
+        raw = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+        for name in names:
+            commands = (["plan"] if kind == "planning" else
+                        ["explore"] if "exploration" in (raw.get(name) or {}) else ["simulate"])
+            out.append({"name": name, "kind": kind, "file": f"models/scenarios/{filename}",
+                        "commands": commands, "description": described.get(name, "")})
+    return out
+
+
+def _scenarios(args) -> int:
+    """``dxgrip scenarios``: the named scenarios of every kind, with the command each is made
+    for and a one-line description (``--json``: the same as a list)."""
+    import textwrap
+
+    scenarios = _named_scenarios()
+    if args.json:
+        print(json_text(scenarios))
+        return 0
+    width = max(60, min(shutil.get_terminal_size().columns - 1, 110))
+    name_width = max(len(s["name"]) + len(s["commands"][0]) for s in scenarios) + 5
+    heads = {
+        "planning": "Planning scenarios (models/scenarios/planning.yaml), for "
+                    "`dxgrip plan --scenario NAME`:",
+        "station": "Station scenarios (models/scenarios/station.yaml), for "
+                   "`dxgrip simulate --scenario NAME` and `dxgrip explore --scenario NAME` "
+                   "(both take every one; in brackets the command it is made for):",
+    }
+    kind = None
+    for s in scenarios:
+        if s["kind"] != kind:
+            print(("\n" if kind else "") + textwrap.fill(heads[s["kind"]], width))
+            kind = s["kind"]
+        label = f"{s['name']} [{s['commands'][0]}]"
+        print(textwrap.fill(s["description"] or "(no description)", width,
+                            initial_indent=f"  {label:<{name_width}}",
+                            subsequent_indent=" " * (name_width + 2)))
+    print("\n" + textwrap.fill("Without --scenario, simulate runs every field at its default "
+                               "and explore runs `explore`; a scenario file of your own takes "
+                               "the place of these (dxgrip COMMAND FILE [--scenario NAME]).",
+                               width))
     return 0
 
 
@@ -284,8 +497,19 @@ def _station_arguments(parser, scenario_help: str, object_help: str) -> None:
     parser.add_argument("--object", help=object_help)
     parser.add_argument("--scenario-text", help="YAML merged over the scenario")
     parser.add_argument("--duration", type=float, help="simulated seconds")
-    parser.add_argument("--meshcat", action="store_true", help="visualize live in Meshcat")
-    parser.add_argument("--html", help="write a self-contained Meshcat replay here")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="visualize live in Meshcat, served on localhost only (open the "
+                             "printed address in a browser on this machine)")
+    parser.add_argument("--meshcat-host", metavar="HOST",
+                        help="serve the live Meshcat on HOST instead of localhost (implies "
+                             "--meshcat); '*' or 0.0.0.0 is every interface: anyone who can "
+                             "reach this machine can then view and control the viewer")
+    parser.add_argument("--wait", action="store_true",
+                        help="after the run keep the live Meshcat open (its replay controls "
+                             "included) until Enter or Ctrl-C is pressed (implies --meshcat; "
+                             "does not wait when stdin is not a terminal)")
+    parser.add_argument("--html", help="write a self-contained Meshcat replay here (an HTML "
+                                       "file a browser plays offline)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
 
@@ -294,6 +518,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dxgrip", description="Dexterous manipulation by rolling with DxGrip-II, in Drake."
     )
+    parser.add_argument("--version", action="version", version=_version_text(),
+                        help="print the versions of dxgrip and Drake and exit")
+    parser.add_argument("--debug", action="store_true",
+                        help="on an error, show its traceback, not only its one line")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     demo = sub.add_parser("demo", help="roll an ellipsoid on a plane and check the kinematics")
     demo.add_argument("--plot", default="dxgrip_demo.png",
@@ -303,6 +531,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--no-plan", action="store_true", help="skip the corridor planning")
     demo.add_argument("--no-simulate", action="store_true", help="skip the Drake simulation")
     demo.add_argument("--json", action="store_true", help="print the summary as JSON")
+    demo.add_argument("--quiet", action="store_true", help="no progress display")
     demo.set_defaults(func=_demo)
     plan = sub.add_parser("plan", help="plan a rolling motion among obstacles")
     plan.add_argument("scenario_file", nargs="?", metavar="SCENARIO_FILE",
@@ -319,31 +548,52 @@ def build_parser() -> argparse.ArgumentParser:
     sim = sub.add_parser("simulate", help="simulate the DxGrip-II station")
     _station_arguments(sim, "a named scenario of SCENARIO_FILE, or without one of "
                             "models/scenarios/station.yaml (default: every field at its "
-                            "default)",
-                       "sphere:R, ellipsoid:A,B,C, cone_sphere, harmonics:C0,C1,..., "
-                       "harmonics:PATH.npz, mesh:PATH (m)")
+                            "default; `dxgrip scenarios` lists them)",
+                       _OBJECT_HELP)
     sim.set_defaults(func=_simulate)
 
     ex = sub.add_parser("explore", help="explore an object by rolling and reconstruct it")
     _station_arguments(ex, "a named scenario of SCENARIO_FILE, or without one of "
                            "models/scenarios/station.yaml (default: explore; explore_tactile "
-                           "senses the contacts from the force/torque sensors; explore_cone)",
-                       "sphere:R, ellipsoid:A,B,C, cone_sphere, harmonics:C0,C1,..., "
-                       "harmonics:PATH.npz (m)")
+                           "senses the contacts from the force/torque sensors; explore_cone; "
+                           "`dxgrip scenarios` lists them)",
+                       _OBJECT_HELP + "; a mesh has no radial function, so no accuracy "
+                                      "figures")
     ex.add_argument("--out", help="write the reconstruction (coefficients, settings) .npz")
     ex.add_argument("--mesh", help="write the reconstruction as a mesh in the object's frame")
     ex.add_argument("--plot", help="write a PNG of the samples and the radial error")
     ex.set_defaults(func=_explore)
+    scenarios = sub.add_parser("scenarios", help="list the named scenarios of every kind and "
+                                                 "the commands that take them")
+    scenarios.add_argument("--json", action="store_true", help="print the list as JSON")
+    scenarios.set_defaults(func=_scenarios)
     return parser
 
 
 def main(argv=None) -> int:
+    """The one error path of every command: the project's errors (bad scenarios, objects,
+    problems and output paths, all :class:`~drake_dxgrip.errors.DxGripError`) are one line on
+    stderr and exit 2, their traceback only with ``--debug``; Ctrl-C is one line and exit 130.
+    Anything else is a bug and keeps Python's traceback."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except DxGripError as exc:
-        print(f"dxgrip {args.command}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        if args.debug:
+            traceback.print_exc(file=sys.stderr)
+        print(f"dxgrip {args.command}: {type(exc).__name__}: {_one_line(str(exc))}",
+              file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        if args.debug:
+            traceback.print_exc(file=sys.stderr)
+        print(f"dxgrip {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _one_line(message: str) -> str:
+    """A message on one line: its lines joined (a message from a library may span several)."""
+    return " ".join(line.strip() for line in message.splitlines() if line.strip())
 
 
 if __name__ == "__main__":

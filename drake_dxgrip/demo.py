@@ -12,26 +12,40 @@ The paper's object (an ellipsoid with principal axes 30, 30 and 20 cm) is
 5. rolled between the pads of the simulated DxGrip-II (Drake, hydroelastic contact): the
    sphere's rotation against the kinematics' d / (2 r), and the real-time rate.
 
-The contact paths on the object and on the plane are plotted to a PNG.
+The contact paths on the object and on the plane are plotted to a PNG.  ``progress(done,
+total, message)``, if given, follows the run (about 15 s, most of it rolling the 2,700-move
+plan to check it and the Drake simulation).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from drake_dxgrip.geometry import Ellipsoid, geodesic
+from drake_dxgrip.outputs import write_atomically
 from drake_dxgrip.plotting import plot_contact_paths
 from drake_dxgrip.rolling import (
+    RollResult,
     change_chart,
     geodesic_polygon_plane_path,
     resting_pose,
+    roll_from_state,
     roll_on_plane,
     state_from_pose,
 )
+
+#: Progress callbacks: ``progress(done, total, message)``.
+Progress = Callable[[float, float, str], None]
+
+#: The demo's phases and their rough shares of its run time (per cent, measured on a laptop
+#: core: rolling 0.4 s, planning 2 s, rolling the plan 8 s, Drake 3-5 s, the plot 1-2 s), so
+#: that its progress display moves at about an even pace.
+PHASES = {"rolling": 3, "planning": 12, "checking the plan": 50, "Drake": 25, "plot": 10}
 
 
 @dataclass
@@ -70,10 +84,76 @@ def random_polyline(rng: np.random.Generator, length: float, segments: int) -> n
     return np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)])
 
 
+class PhaseProgress:
+    """The progress of a run of several phases, ``progress(done, 100, message)``, from each
+    phase's own fraction: ``phases(name, fraction, message)``, or ``phases.within(name)`` as
+    the callback of the work inside a phase.  ``shares`` maps the phases, in order, to their
+    shares of the bar (rough shares of the run time)."""
+
+    def __init__(self, progress: Progress | None, shares: dict):
+        self.progress = progress
+        total = sum(shares.values())
+        self.start, at = {}, 0.0
+        for name, share in shares.items():
+            self.start[name] = (100.0 * at / total, 100.0 * share / total)
+            at += share
+
+    def __call__(self, phase: str, fraction: float, message: str) -> None:
+        if self.progress is not None and phase in self.start:
+            start, share = self.start[phase]
+            self.progress(start + share * min(max(fraction, 0.0), 1.0), 100.0,
+                          f"{phase}: {message}")
+
+    def within(self, phase: str) -> Progress:
+        """A ``progress(done, total, message)`` callback for the work inside ``phase``."""
+        return lambda done, total, message="": self(phase, done / total if total else 1.0,
+                                                    message)
+
+
+def roll_with_progress(surface, X_PO, plane_path, progress: Progress | None = None, *,
+                       chunks: int = 40) -> RollResult:
+    """:func:`~drake_dxgrip.rolling.roll_on_plane`, in up to ``chunks`` runs of moves, each
+    rolled from where the one before ended, with ``progress(moves rolled, moves, message)``
+    after each: the same motion (each segment is integrated on its own either way; only the
+    integrator's first step size in a chunk differs, within its tolerance)."""
+    path = np.asarray(plane_path, float)
+    moves = len(path) - 1
+    if progress is None or moves < 2 * chunks:
+        return roll_on_plane(surface, X_PO, path)
+    edges = np.unique(np.linspace(0, moves, chunks + 1).round().astype(int))
+    parts = [roll_on_plane(surface, X_PO, path[: edges[1] + 1])]
+    progress(edges[1], moves, f"{edges[1]}/{moves} moves")
+    for a, b in zip(edges[1:-1], edges[2:]):
+        parts.append(roll_from_state(surface, parts[-1].final_state, path[a: b + 1]))
+        progress(b, moves, f"{b}/{moves} moves")
+    offsets = np.cumsum([0.0] + [p.s[-1] for p in parts[:-1]])
+    # A chunk's first state and history sample are where the chunk before it ended.
+    rest = [slice(0, None)] + [slice(1, None)] * (len(parts) - 1)
+    return RollResult(
+        surface=surface, plane_path=path, X_PO=parts[-1].X_PO,
+        states=[st for p, k in zip(parts, rest) for st in p.states[k]],
+        s=np.concatenate([p.s[k] + o for p, k, o in zip(parts, rest, offsets)]),
+        chart=np.concatenate([p.chart[k] for p, k in zip(parts, rest)]),
+        u=np.concatenate([p.u[k] for p, k in zip(parts, rest)]),
+        x=np.concatenate([p.x[k] for p, k in zip(parts, rest)]),
+        psi=np.concatenate([p.psi[k] for p, k in zip(parts, rest)]),
+        chart_switches=sum(p.chart_switches for p in parts))
+
+
 def run_demo(plot_path: str | None = "dxgrip_demo.png", seed: int = 0,
-             plan: bool = True, simulate: bool = True) -> DemoSummary:
-    """Run the rolling experiments and (``plan``) the corridor planning problem; write the
-    plot unless ``plot_path`` is None."""
+             plan: bool = True, simulate: bool = True,
+             progress: Progress | None = None,
+             write: Callable[[str, Callable], object] | None = None) -> DemoSummary:
+    """Run the rolling experiments, (``plan``) the corridor planning problem and
+    (``simulate``) the roll in Drake; write the plot unless ``plot_path`` is None.
+    ``progress(done, 100, message)`` follows the run.  ``write(path, writer)`` writes the
+    plot file (default :func:`~drake_dxgrip.outputs.write_atomically`, which raises if it
+    fails); the command line passes one that says why it failed and returns False, and the
+    summary's ``plot`` is then None."""
+    phases = PhaseProgress(progress, {name: PHASES[name] for name, on in (
+        ("rolling", True), ("planning", plan), ("checking the plan", plan),
+        ("Drake", simulate), ("plot", plot_path is not None)) if on})
+    phases("rolling", 0.0, "a geodesic")
     surface = Ellipsoid(0.15, 0.15, 0.10)
     X_PO = resting_pose(surface, (0.0, 0.0), RotationMatrix(RollPitchYaw(0.3, -0.4, 0.2)))
     p_OC = X_PO.rotation().inverse().multiply(-X_PO.translation())
@@ -86,6 +166,7 @@ def run_demo(plot_path: str | None = "dxgrip_demo.png", seed: int = 0,
     geodesic_error = float(np.linalg.norm(straight.contact_points_O[-1] - g.points_O[-1]))
 
     # 2. Around a geodesic quadrilateral: holonomy = integral of K dA.
+    phases("rolling", 0.3, "a geodesic quadrilateral")
     frame = surface.geometry_at(p_OC).gauss_frame
     corners = [p_OC]
     for angle, side in ((0.2, 0.08), (1.0, 0.11), (1.8, 0.08)):
@@ -99,6 +180,7 @@ def run_demo(plot_path: str | None = "dxgrip_demo.png", seed: int = 0,
     closure = float(np.linalg.norm(surface.point(end.chart, *end.u) - p_OC))
 
     # 3. A random polyline of 1 m.
+    phases("rolling", 0.6, "a random polyline")
     rng = np.random.default_rng(seed)
     path = random_polyline(rng, 1.0, 20)
     t0 = time.perf_counter()
@@ -106,11 +188,21 @@ def run_demo(plot_path: str | None = "dxgrip_demo.png", seed: int = 0,
     wall = time.perf_counter() - t0
     rpy = RollPitchYaw(rolled.X_PO.rotation()).vector()
 
-    planned = _plan_corridor() if plan else None
+    phases("rolling", 1.0, "done")
+    planned = _plan_corridor(phases) if plan else None
+    if simulate:
+        phases("Drake", 0.0, "a sphere rolled between the pads")
     simulated = _roll_in_station() if simulate else None
+    if simulate:
+        phases("Drake", 1.0, "done")
     if plot_path is not None:
-        plot_contact_paths(surface, [straight, loop, rolled],
-                           ["geodesic", "quadrilateral", "random 1 m"], plot_path)
+        phases("plot", 0.0, plot_path)
+        written = (write or write_atomically)(plot_path, lambda p: plot_contact_paths(
+            surface, [straight, loop, rolled], ["geodesic", "quadrilateral", "random 1 m"], p,
+            title="the paper's ellipsoid (semi-axes 0.15, 0.15, 0.10 m) rolled on a plane"))
+        if written is False:
+            plot_path = None
+        phases("plot", 1.0, plot_path or "not written")
     return DemoSummary(
         semi_axes_m=surface.semi_axes.tolist(),
         geodesic_length_m=length,
@@ -134,7 +226,7 @@ def run_demo(plot_path: str | None = "dxgrip_demo.png", seed: int = 0,
     )
 
 
-def _plan_corridor() -> dict:
+def _plan_corridor(phases: PhaseProgress) -> dict:
     """Plan the paper's corridor problem, then roll the plan to measure its real end."""
     from drake_dxgrip.planners.rolling_planner import plan_rolling
     from drake_dxgrip.planners.sampling import rotation_angle
@@ -147,8 +239,9 @@ def _plan_corridor() -> dict:
                         scenario.make_obstacles(surface),
                         position_tolerance=scenario.tolerance.position,
                         angle_tolerance=scenario.tolerance.angle_rad,
-                        settings=scenario.planner)
-    rolled = roll_on_plane(surface, plan.start_pose, plan.plane_path)
+                        settings=scenario.planner, progress=phases.within("planning"))
+    rolled = roll_with_progress(surface, plan.start_pose, plan.plane_path,
+                                progress=phases.within("checking the plan"))
     contact = state_from_pose(surface, rolled.X_PO, resting_tolerance=1e-6).x
     return dict(
         plan_time_s=plan.planning_time_s,

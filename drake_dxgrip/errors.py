@@ -52,3 +52,9 @@ class ReconstructionError(DxGripError, ValueError):
     """Bad input to, or an ill-posed instance of, a shape reconstruction (too few samples or too
     little coverage for the degree, a negative regularisation, points that are not finite or
     sit at the origin); the message gives the numbers and what to do."""
+
+
+class OutputError(DxGripError, ValueError):
+    """An output path that cannot or must not be written (a missing or read-only directory, a
+    directory as the path, the wrong extension for the kind of file, an input of the same
+    command); the message names the option, the path and what to give instead."""

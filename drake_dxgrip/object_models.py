@@ -29,6 +29,12 @@ if TYPE_CHECKING:
 
 _MODEL_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
+#: The object's visual colour (RGBA): a violet that no part of the gripper model
+#: (``models/dxgrip2.sdf``: greys, gold sensors, a blue and a red pad cover) and none of
+#: Drake's contact-force arrows (green, red, blue) share, so the object stands out in Meshcat
+#: and tests can find it in a rendered replay.
+OBJECT_RGBA = (0.7, 0.2, 0.85, 1.0)
+
 
 def _checked_mass(mass) -> float:
     value = float(mass)
@@ -215,7 +221,7 @@ def write_object_sdf(spec, directory, *, mass: float = 0.1, hydroelastic_modulus
       </inertial>
       <visual name="visual">
         <geometry>{visual}</geometry>
-        <material><diffuse>0.85 0.55 0.2 1</diffuse></material>
+        <material><diffuse>{_fs(OBJECT_RGBA)}</diffuse></material>
       </visual>
       <collision name="collision">
         <geometry>{collision}</geometry>

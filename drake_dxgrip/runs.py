@@ -6,6 +6,11 @@
 - :func:`run_exploration`: closed-loop exploration and the shape fit (``dxgrip explore``),
   evaluated against the true object.
 
+Both runs promise a grasp: they refuse a scenario whose grasp cannot form before simulating
+(:func:`~drake_dxgrip.scenario.check_grasp_can_form`, a ScenarioError), and report when it
+was established, and a grasp that did not form (``grasp_failure``, naming the object's width
+and the jaw opening; the run stops there).
+
 Units are SI (metres, radians, seconds).
 """
 
@@ -25,11 +30,13 @@ from pydrake.systems.framework import EventStatus
 
 from drake_dxgrip.errors import ExplorationError, ReconstructionError, ScenarioError
 from drake_dxgrip.objects import parse_object_spec
+from drake_dxgrip.outputs import write_atomically
 from drake_dxgrip.reconstruction import FitResult, check_regularization
 from drake_dxgrip.reconstruction.evaluation import evaluate_reconstruction, reconstruction_mesh
-from drake_dxgrip.scenario import StationScenario
+from drake_dxgrip.scenario import GraspStart, StationScenario, check_grasp_can_form
 from drake_dxgrip.station import MakeDxGripStation, MakeExplorationDiagram, station_plant
 from drake_dxgrip.systems.shape_reconstructor import SampleRecorder
+from drake_dxgrip.visualization import frame_station
 
 #: Bodies whose world poses :func:`simulate` reports.
 REPORTED_BODIES = ("object", "upper_pad", "lower_pad")
@@ -63,19 +70,25 @@ def advance(simulator: Simulator, until: float, *, chunk: float = 0.05,
     return t
 
 
-class _Recording:
-    """Records the run in ``meshcat`` (if given) for an HTML replay."""
+class _MeshcatSession:
+    """A run shown in ``meshcat`` (if given): the camera framed on the gripper and the object
+    at the start (:func:`~drake_dxgrip.visualization.frame_station`), and, when ``record``,
+    the run recorded and published as an animation (for the live viewer's replay controls
+    and ``StaticHtml()``)."""
 
-    def __init__(self, meshcat):
+    def __init__(self, meshcat, plant, plant_context, *, record: bool = True):
         self.meshcat = meshcat
+        self.record = record and meshcat is not None
+        if meshcat is not None:
+            frame_station(meshcat, plant, plant_context)
 
     def __enter__(self):
-        if self.meshcat is not None:
+        if self.record:
             self.meshcat.StartRecording()
         return self
 
     def __exit__(self, *exc):
-        if self.meshcat is not None:
+        if self.record:
             self.meshcat.StopRecording()
             self.meshcat.PublishRecording()
         return False
@@ -84,6 +97,143 @@ class _Recording:
 def _world_poses(plant, plant_context) -> dict:
     return {b: plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName(b))
             for b in REPORTED_BODIES}
+
+
+class _GraspWatch:
+    """Watches the grasp from a simulator monitor: when it was established, failed (the run
+    then stops) and was lost (the run stops there when ``stop_when_lost``); :meth:`failure`
+    words a grasp that did not form.
+
+    Lost means the controller's loss (the squeeze low for ``grasp.loss_duration``) or, once
+    established, the object out of contact with a pad for as long (checked every
+    :attr:`CONTACT_PERIOD` s): an object that slips out lets the jaws close on each other,
+    and the pads then squeeze each other with the grasp force, which the force sensors
+    cannot tell from a held object."""
+
+    #: How often (s of simulated time) the contacts are checked.
+    CONTACT_PERIOD = 0.01
+
+    def __init__(self, diagram, plant, scenario: StationScenario, start: GraspStart, *,
+                 stop_when_lost: bool):
+        self.diagram, self.plant, self.scenario, self.start = diagram, plant, scenario, start
+        self.stop_when_lost = stop_when_lost
+        self._ports = {name: diagram.GetOutputPort(f"grasp.{name}") for name in (
+            "established_at", "failed_at", "grasp_lost", "separation")}
+        geometries = {name: set(plant.GetCollisionGeometriesForBody(plant.GetBodyByName(name)))
+                      for name in REPORTED_BODIES}
+        self._object = geometries.pop("object")
+        self._pads = {name.split("_")[0]: ids for name, ids in geometries.items()}
+        self._next_check = -math.inf
+        self._untouched_since = {side: None for side in self._pads}
+        self.lost_at = None
+        self.lost_reason = ""
+        self.closed_to = None  # the commanded separation when the closing failed, m
+        # Whether the object touched both pads when the controller saw the grasp
+        # established (None: not yet seen), and when it did not (the pads met each other).
+        self._confirmed = None
+        self.empty_at = None
+
+    def _value(self, name, root_context) -> float:
+        return float(self._ports[name].Eval(root_context)[0])
+
+    def _touched_pads(self, root_context) -> set:
+        """The pads ("upper", "lower") the object is in contact with."""
+        results = self.plant.get_contact_results_output_port().Eval(
+            self.plant.GetMyContextFromRoot(root_context))
+        pairs = [(c.contact_surface().id_M(), c.contact_surface().id_N()) for c in (
+            results.hydroelastic_contact_info(i)
+            for i in range(results.num_hydroelastic_contacts()))]
+        pairs += [(c.point_pair().id_A, c.point_pair().id_B) for c in (
+            results.point_pair_contact_info(i)
+            for i in range(results.num_point_pair_contacts()))]
+        touched = set()
+        for a, b in pairs:
+            for side, pad in self._pads.items():
+                if (a in self._object and b in pad) or (b in self._object and a in pad):
+                    touched.add(side)
+        return touched
+
+    def _lose(self, t: float, reason: str) -> None:
+        if self.lost_at is None:
+            self.lost_at, self.lost_reason = t, reason
+
+    def __call__(self, root_context) -> EventStatus:
+        t = root_context.get_time()
+        if not math.isnan(self._value("failed_at", root_context)):
+            self.closed_to = self._value("separation", root_context)
+            return EventStatus.ReachedTermination(self.diagram, "grasp not established")
+        if self._confirmed is None and not math.isnan(self._value("established_at",
+                                                                   root_context)):
+            # The squeeze reached the loss level: from the object, or from the pads closing
+            # on each other without it?
+            self._confirmed = self._touched_pads(root_context) == set(self._pads)
+            if not self._confirmed:
+                self.empty_at = t
+                self.closed_to = self._value("separation", root_context)
+                return EventStatus.ReachedTermination(self.diagram, "pads closed on nothing")
+        grasp = self.scenario.grasp
+        if self.lost_at is None and self._value("grasp_lost", root_context) > 0.5:
+            self._lose(t, f"the squeeze stayed below {grasp.established_force:g} N for "
+                          f"grasp.loss_duration {grasp.loss_duration:g} s")
+        if (self.lost_at is None and t >= self._next_check
+                and self.established_at(root_context) is not None):
+            self._next_check = t + self.CONTACT_PERIOD
+            touched = self._touched_pads(root_context)
+            for side, since in self._untouched_since.items():
+                if side in touched:
+                    self._untouched_since[side] = None
+                elif since is None:
+                    self._untouched_since[side] = t
+                elif t - since >= grasp.loss_duration - 1e-9:
+                    self._lose(since, f"the object left the jaws (out of contact with the "
+                                      f"{side} pad from t = {since:.3f} s)")
+        if self.lost_at is not None and self.stop_when_lost:
+            return EventStatus.ReachedTermination(self.diagram, "grasp lost")
+        return EventStatus.Succeeded()
+
+    def established_at(self, root_context) -> float | None:
+        """When the grasp was established (the squeeze at the loss level, the object
+        touching both pads), None if never."""
+        t = self._value("established_at", root_context)
+        return None if math.isnan(t) or self.empty_at is not None else t
+
+    def failure(self, root_context) -> str:
+        """Why the grasp did not form (one line), or "" if it did: the controller's failure,
+        pads that closed on each other, or a run that ended before the grasp was
+        established."""
+        grasp, start = self.scenario.grasp, self.start
+        failed_at = self._value("failed_at", root_context)
+        level = f"{grasp.established_force:g} N"
+        squeeze = f"the squeeze did not reach {level}"
+        if self.empty_at is not None:
+            closed_to = self.closed_to
+            what = f"the grasp was not established (t = {self.empty_at:.3f} s)"
+            why = (f"the pads closed on each other without the object between them (their "
+                   f"squeeze reached {level})")
+        elif math.isnan(failed_at):
+            if self.established_at(root_context) is not None:
+                return ""
+            t = root_context.get_time()
+            closed_to = self._value("separation", root_context)
+            what = f"the grasp was not established by the end of the run (t = {t:.3f} s)"
+            why = squeeze
+        else:
+            closed_to = self._value("separation", root_context) if self.closed_to is None \
+                else self.closed_to
+            what = f"the grasp was not established (t = {failed_at:.3f} s)"
+            if closed_to <= grasp.min_separation + 1e-12:
+                why = (f"the jaws reached grasp.min_separation "
+                       f"{grasp.min_separation * 1e3:.1f} mm without touching it")
+            elif failed_at < grasp.establish_time_limit - grasp.period:
+                why = (f"the pads touched it, but it slipped away before the squeeze reached "
+                       f"{level} (below grasp.force_threshold {grasp.force_threshold:g} N for "
+                       f"grasp.loss_duration {grasp.loss_duration:g} s)")
+            else:
+                why = (f"within grasp.establish_time_limit {grasp.establish_time_limit:g} s "
+                       f"{squeeze}")
+        return (f"{what}: {why}; the object ({self.scenario.object}) is "
+                f"{start.width * 1e3:.1f} mm wide along the pad normal, the jaws opened to "
+                f"{start.separation * 1e3:.1f} mm and closed to {closed_to * 1e3:.1f} mm")
 
 
 # --------------------------------------------------------------------------- simulate
@@ -96,7 +246,7 @@ class SimulationResult:
     # Simulated and wall-clock seconds.
     sim_time: float
     wall_time: float
-    # The grasp controller's mode at the end (0 closing, 1 holding, 2 lost).
+    # The grasp controller's mode at the end (0 closing, 1 holding, 2 lost, 3 failed).
     grasp_mode: float
     # When the grasp was first reported lost, None if never.
     grasp_lost_at: float | None
@@ -105,6 +255,17 @@ class SimulationResult:
     # World poses of REPORTED_BODIES at the start and the end.
     initial_poses: dict
     final_poses: dict
+    # When the grasp was established (the squeeze reached grasp.established_force), None if
+    # never.
+    grasp_established_at: float | None = None
+    # Why the grasp did not form (one line naming the object's width and the jaw opening;
+    # the run stopped there), or "".
+    grasp_failure: str = ""
+    # The object's width along the pad normal and the jaws' start separation, m.
+    object_width: float = math.nan
+    initial_separation: float = math.nan
+    # Why the grasp was lost (the squeeze, or the object out of contact with a pad), or "".
+    grasp_lost_reason: str = ""
 
     @property
     def realtime_rate(self) -> float | None:
@@ -114,31 +275,38 @@ class SimulationResult:
 def simulate(scenario: StationScenario, meshcat=None, *, record: bool = False,
              progress: Callable[[float, float], None] | None = None) -> SimulationResult:
     """Simulate the station of ``scenario`` for ``scenario.duration`` seconds (recorded in
-    ``meshcat`` for a replay when ``record``)."""
+    ``meshcat`` for a replay when ``record``); a grasp that does not form stops the run
+    (``grasp_failure`` says why), a lost one does not.
+
+    Raises
+    ------
+    ScenarioError
+        Before simulating, for a grasp that cannot form
+        (:func:`~drake_dxgrip.scenario.check_grasp_can_form`).
+    """
+    start = check_grasp_can_form(scenario)
     diagram = MakeDxGripStation(scenario, meshcat)
     simulator = make_simulator(diagram, scenario)
     context = simulator.get_context()
     plant = station_plant(diagram)
     plant_context = plant.GetMyContextFromRoot(context)
     initial = _world_poses(plant, plant_context)
-    lost_port = diagram.GetOutputPort("grasp.grasp_lost")
-    lost = []
-
-    def check_lost(t):
-        if not lost and lost_port.Eval(context)[0]:
-            lost.append(t)
-        return False
+    watch = _GraspWatch(diagram, plant, scenario, start, stop_when_lost=False)
+    simulator.set_monitor(watch)
 
     wall = time.perf_counter()
-    with _Recording(meshcat if record else None):
-        advance(simulator, scenario.duration, progress=progress, after_chunk=check_lost)
+    with _MeshcatSession(meshcat, plant, plant_context, record=record):
+        advance(simulator, scenario.duration, progress=progress)
     wall = time.perf_counter() - wall
     return SimulationResult(
         sim_time=context.get_time(), wall_time=wall,
         grasp_mode=float(diagram.GetOutputPort("grasp.mode").Eval(context)[0]),
-        grasp_lost_at=lost[0] if lost else None,
+        grasp_lost_at=watch.lost_at,
         grasp_force=float(diagram.GetOutputPort("lower_tactile.normal_force").Eval(context)[0]),
-        initial_poses=initial, final_poses=_world_poses(plant, plant_context))
+        initial_poses=initial, final_poses=_world_poses(plant, plant_context),
+        grasp_established_at=watch.established_at(context),
+        grasp_failure=watch.failure(context), object_width=start.width,
+        initial_separation=start.separation, grasp_lost_reason=watch.lost_reason)
 
 
 def measure_roll(scenario: StationScenario) -> dict:
@@ -211,6 +379,15 @@ class ExplorationResult:
     # When the jaw command first needed a crank beyond its joint range (held by the hard
     # stops, so the jaws lagged the command), None if never.
     jaw_beyond_limits_at: float | None = None
+    # When the grasp was established, None if never; why it did not form (the run stopped
+    # there), or ""; the object's width along the pad normal and the jaws' start
+    # separation, m.
+    grasp_established_at: float | None = None
+    grasp_failure: str = ""
+    object_width: float = math.nan
+    initial_separation: float = math.nan
+    # Why the grasp was lost (the squeeze, or the object out of contact with a pad), or "".
+    grasp_lost_reason: str = ""
 
     @property
     def samples(self) -> int:
@@ -219,7 +396,13 @@ class ExplorationResult:
     def summary(self) -> dict:
         """A JSON-ready summary."""
         out = {"samples": self.samples, "coverage": self.coverage,
-               "duration_s": self.duration, "grasp_lost_at_s": self.grasp_lost_at,
+               "duration_s": self.duration,
+               "grasp_established_at_s": self.grasp_established_at,
+               "grasp_lost_at_s": self.grasp_lost_at,
+               "grasp_lost_reason": self.grasp_lost_reason or None,
+               "grasp_failure": self.grasp_failure or None,
+               "object_width_m": self.object_width,
+               "initial_separation_m": self.initial_separation,
                "jaw_beyond_limits_at_s": self.jaw_beyond_limits_at,
                "pose_drift_position_m": self.drift_position,
                "pose_drift_angle_rad": self.drift_angle,
@@ -257,6 +440,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
         raise ExplorationError(f"duration {total} s must exceed the exploration's start "
                                f"{e.start_time} s")
     regularization = check_regularization(e.regularization)
+    grasp = check_grasp_can_form(scenario)
     recorder = SampleRecorder()
     diagram = MakeExplorationDiagram(scenario, recorder, meshcat)
     simulator = make_simulator(diagram, scenario)
@@ -267,23 +451,19 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     recon = diagram.GetSubsystemByName("reconstructor")
     recon_context = recon.GetMyContextFromRoot(context)
     body = plant.GetBodyByName("object")
-    lost_port = diagram.GetOutputPort("grasp.grasp_lost")
     limits_port = diagram.GetOutputPort("jaw.beyond_limits")
     count_port = recon.GetOutputPort("sample_count")
     poses = {}
-    lost = []
     beyond = []
     history = []
+    watch = _GraspWatch(diagram, plant, scenario, grasp, stop_when_lost=True)
 
     def monitor(root):
         if math.isnan(recon.initial_time(recon_context)):
             poses[round(root.get_time(), 9)] = plant.EvalBodyPoseInWorld(plant_context, body)
         if not beyond and limits_port.Eval(root)[0] > 0.5:
             beyond.append(root.get_time())
-        if lost_port.Eval(root)[0] > 0.5:
-            lost.append(root.get_time())
-            return EventStatus.ReachedTermination(diagram, "grasp lost")
-        return EventStatus.Succeeded()
+        return watch(root)
 
     def record_history(t):
         history.append((t, int(count_port.Eval(recon_context)[0])))
@@ -291,7 +471,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
 
     simulator.set_monitor(monitor)
     start = time.perf_counter()
-    with _Recording(meshcat):
+    with _MeshcatSession(meshcat, plant, plant_context):
         advance(simulator, total, chunk=0.5, progress=progress, after_chunk=record_history)
     wall = time.perf_counter() - start
 
@@ -320,11 +500,16 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
             fit_error = str(exc)
     return ExplorationResult(fit=fit, fit_error=fit_error, points_E=recorder.points_E,
                              X_OE=X_OE, X_WE=X_WE, duration=context.get_time(),
-                             grasp_lost_at=lost[0] if lost else None,
+                             grasp_lost_at=watch.lost_at,
                              coverage=online.coverage(), drift_position=drift[0],
                              drift_angle=drift[1], accuracy=accuracy, wall_time=wall,
                              sample_history=history,
-                             jaw_beyond_limits_at=beyond[0] if beyond else None)
+                             jaw_beyond_limits_at=beyond[0] if beyond else None,
+                             grasp_established_at=watch.established_at(context),
+                             grasp_failure=watch.failure(context),
+                             object_width=grasp.width,
+                             initial_separation=grasp.separation,
+                             grasp_lost_reason=watch.lost_reason)
 
 
 
@@ -344,14 +529,24 @@ def show_reconstruction(meshcat, result: ExplorationResult, path: str = "reconst
 
 def save_reconstruction(path, result: ExplorationResult, scenario) -> None:
     """``.npz``: the fit's coefficients (in E), degree, regularization, smoothness order,
-    coverage, ``X_OE`` (4 x 4), the samples in E, and the exploration settings."""
+    coverage, ``X_OE`` (4 x 4), the samples in E, and the exploration settings.
+
+    Written atomically (:func:`drake_dxgrip.outputs.write_atomically`: a failure leaves the
+    old file, or none, never half of one) at exactly ``path`` (numpy's ``savez`` would add
+    ``.npz`` to a name without it)."""
     if result.fit is None:
         raise ExplorationError(f"nothing to save: {result.fit_error}")
-    np.savez(path, coefficients=result.fit.coefficients, degree=result.fit.degree,
-             regularization=result.fit.regularization,
-             smoothness_order=result.fit.smoothness_order, coverage=result.fit.coverage,
-             X_OE=result.X_OE.GetAsMatrix4() if result.X_OE is not None else np.full((4, 4),
-                                                                                     np.nan),
-             points_E=result.points_E,
-             settings=json.dumps({"object": scenario.object,
-                                  **dataclasses.asdict(scenario.exploration)}))
+    arrays = dict(
+        coefficients=result.fit.coefficients, degree=result.fit.degree,
+        regularization=result.fit.regularization,
+        smoothness_order=result.fit.smoothness_order, coverage=result.fit.coverage,
+        X_OE=result.X_OE.GetAsMatrix4() if result.X_OE is not None else np.full((4, 4), np.nan),
+        points_E=result.points_E,
+        settings=json.dumps({"object": scenario.object,
+                             **dataclasses.asdict(scenario.exploration)}))
+
+    def write(tmp):
+        with open(tmp, "wb") as f:  # a file object: savez adds no suffix
+            np.savez(f, **arrays)
+
+    write_atomically(path, write)

@@ -6,6 +6,14 @@ field.  The comment on each dataclass field is its YAML documentation; the YAML 
 pose keys, the object language, merging) are in :mod:`drake_dxgrip.yaml_loading`.  The named
 scenarios are in ``models/scenarios/station.yaml`` (``dxgrip simulate --scenario NAME``).
 
+Where the jaws start (:func:`grasp_start`): at ``grasp.initial_separation``, or, left null,
+at the object's extent along the pad normal at its start orientation plus
+``grasp.start_clearance``; the object starts with equal gaps to both pads.  An object that
+does not fit between the jaws, or would start inside a pad, is a ScenarioError when the
+station is built (loading checks the fields, not the physics: a scenario file may name an
+object the jaws cannot take); :func:`check_grasp_can_form` adds the checks of a run that
+promises a grasp (the jaws can reach the object in time and close on it).
+
 Deprecated keys, still read with a :class:`DeprecationWarning` naming the new one:
 ``duration_s`` (now ``duration``), ``object_rpy_deg`` (``R_FO_rpy_deg``) and
 ``flange_rpy_deg`` (``R_WF_rpy_deg``).
@@ -13,15 +21,19 @@ Deprecated keys, still read with a :class:`DeprecationWarning` naming the new on
 
 # No ``from __future__ import annotations``: yaml_load_typed reads field types at run time.
 
+import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.math import RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.visualization import VisualizationConfig
 
 from drake_dxgrip.errors import DxGripError, ObjectModelError, ScenarioError
-from drake_dxgrip.objects import parse_object_spec
+from drake_dxgrip.gripper import dxgrip_geometry
+from drake_dxgrip.objects import object_mesh, object_surface, parse_object_spec
 from drake_dxgrip.reconstruction import check_regularization, check_weighting
 from drake_dxgrip.resources import models_path
 from drake_dxgrip.systems.controllers import GraspForceParams
@@ -128,13 +140,14 @@ class StationScenario:
     # "compliant" (10 MPa).
     object_compliance: str = "rigid"
     # The object's orientation R_FO in the flange frame F at the start, as Drake RollPitchYaw
-    # [roll, pitch, yaw] in degrees; the object starts centred between the pads.
+    # [roll, pitch, yaw] in degrees; the object starts between the pads, equally far from
+    # both (grasp.initial_separation, grasp.start_clearance).
     R_FO_rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     # The flange's orientation R_WF in the world (RollPitchYaw, degrees; the flange sits at the
     # world origin).  [90, 0, 0] turns the jaw normals horizontal, so that friction, not the
     # lower pad, holds the object up.
     R_WF_rpy_deg: list[float] = field(default_factory=lambda: [90.0, 0.0, 0.0])
-    # Grasp-force regulation (guarded closing, then the grasp force).
+    # Grasp-force regulation (where the jaws start, guarded closing, then the grasp force).
     grasp: GraspForceParams = field(default_factory=GraspForceParams)
     # Jaw offset and pad-angle knots.
     task: TaskSpec = field(default_factory=TaskSpec)
@@ -256,3 +269,155 @@ def validate_station_scenario(s: StationScenario) -> None:
         raise ScenarioError(f"scenario field 'grasp': {exc}") from exc
 
 
+# --------------------------------------------------------------------------- the grasp's start
+
+
+@dataclass(frozen=True)
+class GraspStart:
+    """Where the jaws start and where the object sits between them (metres, frame F).
+
+    The pad normal is the flange's z axis (the upper pad at +z_F).  The object starts with
+    its origin ``offset_z`` above the middle between the pads, so that its gaps to the two
+    pads are equal (``gap`` each).
+    """
+
+    # The object's extent along z_F at R_FO: from O's origin up to its top (above) and down
+    # to its bottom (below), and their sum, the width the jaws must close on.
+    above: float
+    below: float
+    # The pads' start separation, and whether it is automatic (width + start_clearance).
+    separation: float
+    automatic: bool
+    # The widest separation the jaws reach: the linkage at the task's start offset, or
+    # grasp.max_separation if smaller.
+    opening: float
+
+    @property
+    def width(self) -> float:
+        return self.above + self.below
+
+    @property
+    def gap(self) -> float:
+        """Gap between the object and each pad at the start (m; negative: inside the pad)."""
+        return 0.5 * (self.separation - self.width)
+
+    @property
+    def offset_z(self) -> float:
+        """Height of O's origin above the middle between the pads (m)."""
+        return 0.5 * (self.below - self.above)
+
+
+@functools.lru_cache(maxsize=32)
+def _support_source(spec_text: str, resolution_hint):
+    """The analytic surface of the object or, for cone_sphere and mesh, the vertices of the
+    mesh the station simulates (every vertex on the boundary)."""
+    surface = object_surface(spec_text)
+    if surface is not None:
+        return surface
+    return np.asarray(object_mesh(spec_text, resolution_hint).vertices, float)
+
+
+def object_extent(spec, R_FO_rpy_deg, resolution_hint=None) -> tuple[float, float]:
+    """The object's extent along the pad normal z_F at orientation ``R_FO_rpy_deg``: the
+    support distances (m) from O's origin along +z_F and -z_F (its support function at
+    ``R_FO^T z_F`` and at its opposite; for ``cone_sphere`` and ``mesh``, the farthest
+    vertices of the mesh the station simulates)."""
+    source = _support_source(str(parse_object_spec(spec)), resolution_hint)
+    R_FO = RollPitchYaw(np.radians(np.asarray(R_FO_rpy_deg, float))).ToRotationMatrix()
+    z_O = R_FO.inverse() @ np.array([0.0, 0.0, 1.0])
+    if isinstance(source, np.ndarray):
+        heights = source @ z_O
+        return float(heights.max()), float(-heights.min())
+    return float(source.support_function(z_O)), float(source.support_function(-z_O))
+
+
+def widest_separation(offset: float = 0.0) -> float:
+    """The widest pad separation (m) the DxGrip-II linkage reaches with the upper pad
+    ``offset`` m ahead of the lower one: one crank at its upper limit and the other as far
+    open as the offset lets it (0 if no separation reaches that offset)."""
+    g = dxgrip_geometry()
+    c = abs(offset) / g.crank_length + math.cos(g.crank_upper)
+    if c > 1.0:
+        return 0.0
+    return g.closed_separation + g.crank_length * (math.sin(g.crank_upper)
+                                                    + math.sqrt(1.0 - c * c))
+
+
+def grasp_start(s: StationScenario) -> GraspStart:
+    """Where the jaws of ``s`` start and where its object sits between them.
+
+    Raises
+    ------
+    ScenarioError
+        The object does not fit between the jaws (wider than they open, with the start
+        clearance when automatic) or would start inside a pad (wider than an explicit
+        ``grasp.initial_separation``); the message names the widths in mm.
+    """
+    grasp = s.grasp
+    above, below = object_extent(s.object, s.R_FO_rpy_deg, s.object_resolution_hint)
+    width = above + below
+    offset0 = s.task.offset[0] if s.task.offset else 0.0
+    linkage = widest_separation(offset0)
+    opening = min(linkage, grasp.max_separation)
+    limit = (f"the jaws open to at most {opening * 1e3:.1f} mm ("
+             + ("grasp.max_separation" if grasp.max_separation < linkage else
+                f"the linkage at the start offset {offset0 * 1e3:.1f} mm") + ")")
+    where = (f"the object {s.object} is {width * 1e3:.1f} mm wide along the pad normal at "
+             f"R_FO_rpy_deg {list(map(float, s.R_FO_rpy_deg))}")
+    automatic = grasp.initial_separation is None
+    if automatic:
+        separation = width + grasp.start_clearance
+        if separation > opening:
+            clearance = (f" with the {grasp.start_clearance * 1e3:.1f} mm of "
+                         f"grasp.start_clearance" if grasp.start_clearance > 0 else "")
+            raise ScenarioError(f"{where}; {limit}: it does not fit between the jaws"
+                                f"{clearance}")
+    else:
+        separation = float(grasp.initial_separation)
+        if separation > linkage:
+            raise ScenarioError(
+                f"scenario field 'grasp.initial_separation': {separation * 1e3:.1f} mm is "
+                f"beyond the jaws' reach, {linkage * 1e3:.1f} mm at the start offset "
+                f"{offset0 * 1e3:.1f} mm")
+        if width > separation:
+            raise ScenarioError(
+                f"{where}, wider than grasp.initial_separation {separation * 1e3:.1f} mm: it "
+                f"would start {0.5 * (width - separation) * 1e3:.2f} mm inside each pad; "
+                + (f"open the jaws wider or leave initial_separation null (automatic: "
+                   f"{(width + grasp.start_clearance) * 1e3:.1f} mm)"
+                   if width + grasp.start_clearance <= opening else
+                   f"{limit}: it does not fit between the jaws"))
+    return GraspStart(above=above, below=below, separation=separation, automatic=automatic,
+                      opening=opening)
+
+
+def check_grasp_can_form(s: StationScenario) -> GraspStart:
+    """:func:`grasp_start`, and the checks of a run that promises a grasp: the closing jaws
+    can meet the object within ``grasp.establish_time_limit`` and ``grasp.min_separation``
+    lets them close on it.  (:func:`~drake_dxgrip.station.MakeDxGripStation` builds stations
+    that hold an object without grasping it, as notebook 03's flat part; the runs of
+    :mod:`drake_dxgrip.runs` call this first.)
+
+    Raises
+    ------
+    ScenarioError
+        Naming the object's width and the jaw opening in mm.
+    """
+    start = grasp_start(s)
+    grasp = s.grasp
+    width = start.width
+    if grasp.min_separation >= width:
+        raise ScenarioError(
+            f"scenario field 'grasp.min_separation': {grasp.min_separation * 1e3:.1f} mm is not "
+            f"below the object's width, {width * 1e3:.1f} mm along the pad normal ({s.object} "
+            f"at R_FO_rpy_deg {list(map(float, s.R_FO_rpy_deg))}): the jaws cannot close on it")
+    closing = (start.separation - width) / grasp.closing_speed
+    if closing > grasp.establish_time_limit:
+        raise ScenarioError(
+            f"the jaws start at {start.separation * 1e3:.1f} mm (grasp.initial_separation), "
+            f"{(start.separation - width) * 1e3:.1f} mm wider than the object ({width * 1e3:.1f}"
+            f" mm along the pad normal): closing at {grasp.closing_speed} m/s they meet it "
+            f"after {closing:.2f} s, later than grasp.establish_time_limit "
+            f"{grasp.establish_time_limit} s; start them closer (initial_separation null: "
+            f"automatic) or allow more time")
+    return start

@@ -5,12 +5,16 @@ Drake Diagram (:func:`MakeDxGripStation`), and the exploration diagram around it
 :func:`MakeDxGripStation` builds, from a :class:`StationScenario`, a Diagram holding
 
 - the MultibodyPlant (discrete, SAP) and SceneGraph of the gripper (``models/dxgrip2.sdf``,
-  flange welded at ``R_WF_rpy_deg``) and a free object (:mod:`drake_dxgrip.objects`);
+  flange welded at ``R_WF_rpy_deg``) and a free object (:mod:`drake_dxgrip.objects`), the
+  jaws open to the scenario's start separation and the object between them, equally far from
+  both pads (:func:`~drake_dxgrip.scenario.grasp_start`: automatic from the object's extent
+  along the pad normal unless ``grasp.initial_separation`` is given);
 - a :class:`~drake_dxgrip.sensors.ForceTorqueSensor` and an
   :class:`~drake_dxgrip.sensors.IntrinsicTactileSensor` per jaw, tared for the weight of the
   pad side (constant: the jaws never turn);
 - the :class:`~drake_dxgrip.controllers.GraspForceController` closing the jaws in guarded mode
-  and holding the grasp force, the smaller of the two pads' normal forces
+  and holding the grasp force (and reporting when the grasp is established, fails to form or
+  is lost), the smaller of the two pads' normal forces
   (:class:`~drake_dxgrip.controllers.SqueezeForce`: the lower pad also carries the weight when
   the jaw normals are vertical);
 - ``TrajectorySource``s of ``PiecewisePolynomial``s for the jaw offset and the pad angles (the
@@ -24,11 +28,13 @@ Drake Diagram (:func:`MakeDxGripStation`), and the exploration diagram around it
 Exported ports (``"{system}.{port}"``): ``plant.state``, ``plant.contact_results``,
 ``plant.body_poses``, ``{upper,lower}_ft.wrench_S``, ``{upper,lower}_tactile.centroid_S`` /
 ``.normal_force`` / ``.tangential_force_S`` / ``.torsion`` / ``.in_contact``,
-``grasp.separation``, ``grasp.mode``, ``grasp.grasp_lost``, ``grasp.squeeze``, ``jaw.offset``,
+``grasp.separation``, ``grasp.mode``, ``grasp.grasp_lost``, ``grasp.grasp_failed``,
+``grasp.established_at``, ``grasp.failed_at``, ``grasp.squeeze``, ``jaw.offset``,
 ``jaw.beyond_limits``.  With ``external_task=True`` the jaw offset and pad angles are inputs
 instead: ``jaw.offset``, ``jaw.pad_angles``, ``jaw.pad_rates`` (optional).
 """
 
+import dataclasses
 import shutil
 import tempfile
 import weakref
@@ -47,7 +53,12 @@ from drake_dxgrip.gripper import SIDES, AddDxGrip, crank_angles_for, dxgrip_geom
 from drake_dxgrip.object_models import AddObject
 from drake_dxgrip.objects import parse_object_spec
 from drake_dxgrip.reconstruction import check_regularization
-from drake_dxgrip.scenario import StationScenario, TaskSpec, validate_station_scenario
+from drake_dxgrip.scenario import (
+    StationScenario,
+    TaskSpec,
+    grasp_start,
+    validate_station_scenario,
+)
 from drake_dxgrip.systems.controllers import GraspForceController, SqueezeForce
 from drake_dxgrip.systems.exploration_gait import ExplorationController
 from drake_dxgrip.systems.jaw_command import JawCommand, PadTrajectory
@@ -91,15 +102,16 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
         ``pads``.
     """
     validate_station_scenario(scenario)
+    start = grasp_start(scenario)
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     parser = Parser(plant)
     X_WF = RigidTransform(RollPitchYaw(np.radians(scenario.R_WF_rpy_deg)), np.zeros(3))
     gripper = AddDxGrip(plant, parser, X_WF)
-    # Start at the grasp controller's initial separation and the task's initial offset, so
-    # that nothing moves (or loads the sensors) before the controller does.
+    # Start at the grasp's start separation and the task's initial offset, so that nothing
+    # moves (or loads the sensors) before the controller does.
     offset0 = scenario.task.offset[0] if scenario.task.offset else 0.0
-    q0 = crank_angles_for(scenario.grasp.initial_separation, offset0)
+    q0 = crank_angles_for(start.separation, offset0)
     for side, q in zip(SIDES, q0):
         plant.GetJointByName(f"{side}_crank_joint", gripper).set_default_angle(q)
         plant.GetJointByName(f"{side}_jaw_joint", gripper).set_default_angle(-q)
@@ -122,13 +134,14 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
                      rigid=scenario.object_compliance == "rigid", relaxation_time=0.0)
     plant.Finalize()
     object_body = plant.GetBodyByName("object", obj)
-    # Start the object centred between the pads at the default (open) jaw configuration.
+    # Start the object between the pads at the default (open) jaw configuration, its extent
+    # along the pad normal z_F centred between them (equal gaps to both pads).
     g = dxgrip_geometry()
     q_u = plant.GetJointByName("upper_crank_joint", gripper).get_default_angle()
     q_l = plant.GetJointByName("lower_crank_joint", gripper).get_default_angle()
     p_FPu, p_FPl = jaw_positions(q_u, q_l)
     X_FO = RigidTransform(RollPitchYaw(np.radians(scenario.R_FO_rpy_deg)),
-                          0.5 * (p_FPu + p_FPl))
+                          0.5 * (p_FPu + p_FPl) + [0.0, 0.0, start.offset_z])
     plant.SetDefaultFloatingBaseBodyPose(object_body, X_WF @ X_FO)
 
     for k, side in enumerate(SIDES):
@@ -149,7 +162,8 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
                      "in_contact"):
             builder.ExportOutput(tactile.GetOutputPort(port), f"{side}_tactile.{port}")
 
-    grasp = builder.AddNamedSystem("grasp", GraspForceController(scenario.grasp))
+    grasp = builder.AddNamedSystem("grasp", GraspForceController(
+        dataclasses.replace(scenario.grasp, initial_separation=start.separation)))
     squeeze = builder.AddNamedSystem("squeeze", SqueezeForce())
     for side in SIDES:
         builder.Connect(builder.GetSubsystemByName(f"{side}_tactile").GetOutputPort("normal_force"),
@@ -173,7 +187,8 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
     builder.Connect(jaw.GetOutputPort("desired_state"),
                     plant.get_desired_state_input_port(gripper))
     builder.ExportOutput(jaw.GetOutputPort("beyond_limits"), "jaw.beyond_limits")
-    for port in ("separation", "mode", "grasp_lost"):
+    for port in ("separation", "mode", "grasp_lost", "grasp_failed", "established_at",
+                 "failed_at"):
         builder.ExportOutput(grasp.GetOutputPort(port), f"grasp.{port}")
     builder.ExportOutput(plant.get_state_output_port(), "plant.state")
     builder.ExportOutput(plant.get_contact_results_output_port(), "plant.contact_results")

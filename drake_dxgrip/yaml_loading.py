@@ -283,8 +283,16 @@ def _read(filename):
     source = f"scenario file '{path}'"
     try:
         text = path.read_text(encoding="utf-8")
+    except FileNotFoundError as e:
+        where = "" if path.is_absolute() else f" (relative to {Path.cwd()})"
+        raise ScenarioError(f"{source} does not exist{where}") from e
+    except IsADirectoryError as e:
+        raise ScenarioError(f"{source} is a directory, not a YAML file") from e
     except OSError as e:
-        raise ScenarioError(f"cannot read {source}: {e}") from e
+        raise ScenarioError(f"cannot read {source}: {e.strerror or e}") from e
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"{source} is not UTF-8 text (byte {e.start}): is it a YAML "
+                            f"file?") from e
     return _parse(text, source), source
 
 
@@ -294,7 +302,27 @@ def _parse(text: str, source: str):
         _check_duplicate_keys(yaml.compose(text, Loader=yaml.SafeLoader), source)
         return yaml_load_data(text)
     except yaml.YAMLError as e:
-        raise ScenarioError(f"{source} is not valid YAML: {e}") from e
+        raise ScenarioError(f"{source} is not valid YAML: {_yaml_problem(e)}") from e
+
+
+def _yaml_problem(e: yaml.YAMLError) -> str:
+    """A YAML reader's error on one line: the problem, where (line and column, from 1), and
+    what the reader was doing and where that began (PyYAML's own message spans five lines)."""
+    if not isinstance(e, yaml.MarkedYAMLError):
+        return " ".join(str(e).split())
+
+    def at(mark):
+        return f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+
+    problem = f"{e.problem or 'error'}{at(e.problem_mark)}"
+    if e.context and problem.startswith("but "):  # "expected a single document ... but found"
+        return f"{e.context}{at(e.context_mark)}, {problem}"
+    if e.context:
+        same = (e.context_mark is None or e.problem_mark is None
+                or (e.context_mark.line, e.context_mark.column)
+                == (e.problem_mark.line, e.problem_mark.column))
+        problem += f" ({e.context}{'' if same else ' that starts' + at(e.context_mark)})"
+    return problem
 
 
 def _check_duplicate_keys(node, source: str) -> None:

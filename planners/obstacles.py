@@ -367,8 +367,22 @@ class Obstacles:
         """Raise :class:`PlanningError` naming every violated constraint and its depth."""
         pen = self.penetrations(X_PO, p_xy)
         if pen:
-            parts = [f"the {name} by {depth * 1e3:.3g} mm" for name, depth in pen]
-            raise PlanningError(f"{what} intersects " + ", ".join(parts))
+            raise PlanningError(self.describe_penetrations(what, pen))
+
+    def describe_penetrations(self, what: str, penetrations) -> str:
+        """``penetrations`` (as :meth:`penetrations` gives them) in words: ``goal pose
+        intersects the ceiling by 20 mm``; a contact point outside the workspace disk is said
+        to be outside it, with the disk."""
+        parts = [f"the {name} by {depth * 1e3:.3g} mm" for name, depth in penetrations
+                 if name != "workspace"]
+        outside = [depth for name, depth in penetrations if name == "workspace"]
+        text = f"{what} intersects " + ", ".join(parts) if parts else what
+        if outside:
+            ws = self.workspace
+            text += (f"{' and' if parts else ''} has its contact point {outside[0] * 1e3:.3g} "
+                     f"mm outside the workspace (the disk of radius {ws.radius:g} m about "
+                     f"({ws.center[0]:g}, {ws.center[1]:g}) m)")
+        return text
 
     # -- the fast test ------------------------------------------------------------------------
     def is_free(self, X_PO, margin: float = 0.0, p_xy=None) -> bool:

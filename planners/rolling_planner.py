@@ -26,7 +26,11 @@ import numpy as np
 from drake_dxgrip.planners.local import plan_local
 from drake_dxgrip.planners.loops import plane_map
 from drake_dxgrip.planners.obstacles import Obstacles
-from drake_dxgrip.planners.sampling import plan_configuration_path, rotation_angle
+from drake_dxgrip.planners.sampling import (
+    NoConfigurationPath,
+    plan_configuration_path,
+    rotation_angle,
+)
 from drake_dxgrip.planners.scenario import PlannerSpec
 from pydrake.math import RigidTransform, RotationMatrix
 
@@ -105,9 +109,29 @@ class RollingPlan:
         }
 
 
-def _describe_penetrations(what: str, penetrations) -> str:
-    parts = [f"the {name} by {depth * 1e3:.3g} mm" for name, depth in penetrations]
-    return f"{what} intersects " + ", ".join(parts)
+#: Largest wall-clock time (s) of the collision-free sampling phase (RRTConnect, which ignores
+#: the rolling constraint): it gets half the time left of the planner's time limit, at most
+#: this (and at least MIN_SAMPLING_TIME), so that the rest goes to the rolling pieces.
+MAX_SAMPLING_TIME = 2.0
+MIN_SAMPLING_TIME = 0.05
+
+
+def _no_path_message(exc: NoConfigurationPath, sampling_time: float, time_limit: float) -> str:
+    """The sampler's failure with the limits the planner really gave it."""
+    head = (f"no collision-free path from the start ({exc.start}) to the goal ({exc.goal}): "
+            f"RRTConnect searched for {sampling_time:.3g} s")
+    if sampling_time >= MAX_SAMPLING_TIME:
+        return (f"{head}, its cap (half the time left of the time_limit of {time_limit:g} s, "
+                f"at most {MAX_SAMPLING_TIME:g} s: a longer time_limit does not extend it); the "
+                "goal is unreachable through free space (a box or wall across the way), or "
+                "only through a passage too narrow to be found in that time")
+    share = (f"half the time left of the time_limit of {time_limit:g} s"
+             if sampling_time > MIN_SAMPLING_TIME else
+             f"its minimum (little was left of the time_limit of {time_limit:g} s)")
+    return (f"{head}, {share}; the goal may "
+            f"be unreachable through free space, or a time_limit of "
+            f"{2 * MAX_SAMPLING_TIME:g} s or more gives the search its full "
+            f"{MAX_SAMPLING_TIME:g} s")
 
 
 def _pose_error(surface, X_a: RigidTransform, X_b: RigidTransform):
@@ -173,7 +197,7 @@ def plan_rolling(
     for what, X in (("start pose", X_start), ("goal pose", X_goal)):
         pen = obstacles.penetrations(X)
         if pen:
-            raise PlanningError(_describe_penetrations(what, pen))
+            raise PlanningError(obstacles.describe_penetrations(what, pen))
 
     def is_valid(p_xy, R):
         X = resting_pose(surface, p_xy, R)
@@ -184,12 +208,16 @@ def plan_rolling(
     if progress:
         progress(0, 1, "sampling a collision-free configuration path")
     remaining = budget.time_limit - (time.perf_counter() - t0)
-    waypoints = plan_configuration_path(
-        is_valid, (start.x, R_s), (goal.x, R_g), bounds,
-        time_limit=max(0.05, min(0.5 * remaining, 2.0)), seed=budget.seed,
-        resolution=0.005, max_waypoint_step=(tuning.waypoint_step_m,
-                                             tuning.waypoint_step_rad),
-    )
+    sampling_time = max(MIN_SAMPLING_TIME, min(0.5 * remaining, MAX_SAMPLING_TIME))
+    try:
+        waypoints = plan_configuration_path(
+            is_valid, (start.x, R_s), (goal.x, R_g), bounds,
+            time_limit=sampling_time, seed=budget.seed,
+            resolution=0.005, max_waypoint_step=(tuning.waypoint_step_m,
+                                                 tuning.waypoint_step_rad),
+        )
+    except NoConfigurationPath as exc:
+        raise PlanningError(_no_path_message(exc, sampling_time, budget.time_limit)) from exc
     rho0 = tuning.loop_size_m or 0.5 * surface.inner_radius
     state, pieces, paths, bound = start, [], [start.x[None]], 0
     total = len(waypoints) - 1
@@ -295,6 +323,7 @@ def _piece_collision(surface, obstacles: Obstacles, piece, start, rtol) -> str |
         for i in range(len(R)):
             if not obstacles.is_free_Rp(R[i], p[i], xy[i]):
                 X = RigidTransform(RotationMatrix(R[i]), p[i])
-                return _describe_penetrations(f"{what} (contact {np.round(xy[i], 3).tolist()}"
-                                              f" m)", obstacles.penetrations(X, xy[i]))
+                return obstacles.describe_penetrations(
+                    f"{what} (contact {np.round(xy[i], 3).tolist()} m)",
+                    obstacles.penetrations(X, xy[i]))
     return None

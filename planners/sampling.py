@@ -40,6 +40,7 @@ from pydrake.math import RotationMatrix
 from drake_dxgrip.errors import PlanningError
 
 __all__ = [
+    "NoConfigurationPath",
     "configuration_from_state",
     "make_configuration_space",
     "ompl_log_captured",
@@ -52,6 +53,19 @@ __all__ = [
 ]
 
 _LOG = logging.getLogger(__name__)
+
+
+class NoConfigurationPath(PlanningError):
+    """RRTConnect found no collision-free path within its time limit.
+
+    ``start`` and ``goal`` describe the two configurations in words and ``time_limit`` is
+    the sampling time it had (s), so that a caller that chose that limit can say how.
+    """
+
+    def __init__(self, message: str, *, start: str, goal: str, time_limit: float):
+        super().__init__(message)
+        self.start, self.goal, self.time_limit = start, goal, time_limit
+
 
 #: Tolerance on ``|R^T R - I|`` (max entry) for a matrix accepted as a rotation.
 ROTATION_TOLERANCE = 1e-6
@@ -256,8 +270,9 @@ def _tilt_deg(R) -> float:
 
 
 def _describe(p_xy, R) -> str:
+    x, y = (float(v) + 0.0 for v in np.round(p_xy, 9))  # no 6e-18 m of rounding noise
     return (
-        f"p_xy = ({p_xy[0]:.6g}, {p_xy[1]:.6g}) m, tilt of the body z axis from vertical "
+        f"p_xy = ({x:.6g}, {y:.6g}) m, tilt of the body z axis from vertical "
         f"{_tilt_deg(R):.4g} deg"
     )
 
@@ -407,12 +422,12 @@ def plan_configuration_path(
         planner.setup()
         planner.solve(float(time_limit))
         if not pdef.hasExactSolution():
-            raise PlanningError(
-                "RRTConnect found no collision-free path from the start "
-                f"({_describe(*configs['start'])}) to the goal ({_describe(*configs['goal'])}) "
-                f"within time_limit = {time_limit:g} s; the goal may be unreachable through "
-                "free space (or need a longer time limit)"
-            )
+            where = {k: _describe(*configs[k]) for k in ("start", "goal")}
+            raise NoConfigurationPath(
+                f"RRTConnect found no collision-free path from the start ({where['start']}) to "
+                f"the goal ({where['goal']}) within time_limit = {time_limit:g} s; the goal may "
+                "be unreachable through free space (or need a longer time limit)",
+                start=where["start"], goal=where["goal"], time_limit=float(time_limit))
         path = og.PathGeometric(pdef.getSolutionPath())
         og.PathSimplifier(si).simplifyMax(path)
         waypoints = _interpolate(space, path.getStates(), step_p, step_a)

@@ -37,6 +37,7 @@ OneOfEverything:
   R_WF_rpy_deg: [80, 0, 0]
   grasp:
     initial_separation: 0.0405
+    start_clearance: 0.001
     closing_speed: 0.04
     force_threshold: 0.4
     grasp_force: 4.0
@@ -45,6 +46,7 @@ OneOfEverything:
     max_separation: 0.09
     loss_fraction: 0.25
     loss_duration: 0.04
+    establish_time_limit: 0.4
     period: 0.001
   task:
     times: [0.5, 1.0]

@@ -85,7 +85,7 @@ def test_plan_takes_a_named_scenario_of_a_file_or_of_planning_yaml(tmp_path, dxg
     rc, _, err = dxgrip("plan", scenarios, "--scenario", "middle", "--quiet")
     assert rc == 2 and "has no scenario named 'middle' (top-level keys: far, near)" in err
     rc, _, err = dxgrip("plan", "--quiet")
-    assert rc == 2 and "needs a scenario file path, a scenario text, or both" in err
+    assert rc == 2 and "no scenario given: give a SCENARIO_FILE, --scenario NAME" in err
 
 
 def test_plan_with_a_bare_scenario_name_still_works_with_a_deprecation_note(dxgrip):

@@ -37,6 +37,7 @@ LAYERS = {
     "drake_dxgrip.errors": 0,
     "drake_dxgrip.resources": 0,
     "drake_dxgrip.yaml_loading": 0,
+    "drake_dxgrip.outputs": 0,
     "drake_dxgrip.geometry": 1,
     "drake_dxgrip.rolling": 1,
     "drake_dxgrip.objects": 1,
@@ -48,7 +49,9 @@ LAYERS = {
     "drake_dxgrip.scenario": 5,
     "drake_dxgrip.station": 5,
     "drake_dxgrip.runs": 6,
+    "drake_dxgrip.visualization": 6,
     "drake_dxgrip.cli": 7,
+    "drake_dxgrip.console": 7,
     "drake_dxgrip.demo": 7,
     "drake_dxgrip.plotting": 7,
 }

@@ -32,4 +32,18 @@ def test_drake_deprecation_warnings_are_errors():
         warnings.warn("deprecated", DrakeDeprecationWarning, stacklevel=1)
 
 
+def test_the_version_has_one_source_pyproject(monkeypatch):
+    import importlib.metadata
 
+    import drake_dxgrip
+
+    pyproject = (ROOT / "pyproject.toml").read_text()
+    version = re.search(r'^version = "([^"]+)"', pyproject, re.M).group(1)
+    assert drake_dxgrip.__version__ == version == importlib.metadata.version("drake-dxgrip")
+
+    def not_installed(name):
+        raise importlib.metadata.PackageNotFoundError(name)
+
+    # A source checkout that was never installed reads pyproject.toml itself.
+    monkeypatch.setattr(importlib.metadata, "version", not_installed)
+    assert drake_dxgrip._version() == version

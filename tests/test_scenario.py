@@ -276,7 +276,8 @@ def test_structural_errors_name_the_source(tmp_path):
 
 
 def test_unreadable_and_invalid_input():
-    with pytest.raises(ScenarioError, match="cannot read scenario file"):
+    with pytest.raises(ScenarioError,
+                       match="scenario file '/nonexistent/scenario.yaml' does not exist$"):
         load_scenario("/nonexistent/scenario.yaml")
     with pytest.raises(ScenarioError, match="scenario text is not valid YAML"):
         load_scenario(text="goal: [")

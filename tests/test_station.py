@@ -138,6 +138,10 @@ def test_guarded_closing_stops_at_its_threshold_and_a_lost_grasp_is_reported():
     assert np.all(np.diff(sep[k:]) > -0.5 * speed * dt)
     run.advance(0.5)
     assert run.port("grasp.grasp_lost")[0] == 0.0
+    # Established once the squeeze reached the loss level (1 N), after the guard's switch.
+    established_at = run.port("grasp.established_at")[0]
+    assert k * dt <= established_at < 0.1
+    assert np.isnan(run.port("grasp.failed_at")[0]) and run.port("grasp.grasp_failed")[0] == 0
     # Take the object away: the controller notices within its loss duration.
     body = run.plant.GetBodyByName("object")
     run.plant.SetFreeBodyPose(run.plant_context, body, RigidTransform([0.0, 0.0, -1.0]))

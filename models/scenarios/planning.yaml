@@ -3,6 +3,7 @@
 #
 #   dxgrip plan --scenario NAME [--out plan.json] [--plot plan.png]
 
+# The paper's corridor: an ellipsoid rolled 1 m along a corridor, turned a quarter turn and tilted.
 # The paper's planning problem (section IV, Extension 1): an ellipsoid with principal axes
 # 30, 30 and 20 cm rolled along a corridor 55 cm wide and 25 cm high.  Upright, it is 20 cm
 # tall; under the 25 cm ceiling its short axis may tilt at most 42 degrees from vertical.

@@ -6,41 +6,47 @@
 # Without --scenario, `dxgrip simulate` simulates StationScenario() (every field at its
 # default) and `dxgrip explore` the entry `explore`.  The test scenarios (Defaults,
 # OneOfEverything) are in tests/scenarios.yaml.
+#
+# None of them sets grasp.initial_separation: the jaws start at the object's extent along the
+# pad normal plus grasp.start_clearance (0 by default: the pads start touching it, without
+# force), so each works with any --object that fits between the jaws (up to 96 mm wide).
 
-# Close on a 5 cm, 0.1 kg sphere with the jaw normals horizontal and hold it up by friction.
-# The jaws start 0.5 mm clear of it: closing at 5 cm/s touches within 10 ms (the sphere falls
-# 0.5 mm meanwhile).
+# Hold a 5 cm sphere up by friction, the jaw normals horizontal (the paper's mode A).
+# Close on a 5 cm, 0.1 kg sphere with the jaw normals horizontal and hold it up by friction:
+# it slides about 3 mm down the pads before the squeeze holds it (20 ms).
 hold_sphere:
   object: sphere:0.025
   object_mass: 0.1
-  grasp: {initial_separation: 0.0505, grasp_force: 5.0}
+  grasp: {grasp_force: 5.0}
   duration: 5.0
 
+# Roll a 5 cm sphere between the pads by shifting one jaw 20 mm along the other.
 # Close, then translate the jaws relative to each other by 20 mm, pads not turning: the
 # sphere rolls between the pads by d / (2 r) = 0.4 rad.
 roll_sphere:
   object: sphere:0.025
-  grasp: {initial_separation: 0.0505, grasp_force: 5.0}
+  grasp: {grasp_force: 5.0}
   task: {times: [0.6, 1.6], offset: [0.0, 0.02]}
   duration: 2.0
 
+# Turn a grasped ellipsoid with the pads: both the same way, then in opposite directions.
 # Close on an ellipsoid, then turn the pads by equal angles (pad angles are about the
 # flange's z axis: the whole grasp turns about the pad axis) and then by opposite angles
 # (the object keeps turning with the soft-finger lower pad while the upper one slips).
 spin_ellipsoid:
   object: ellipsoid:0.03,0.025,0.022
-  grasp: {initial_separation: 0.0445, grasp_force: 5.0}
+  grasp: {grasp_force: 5.0}
   task:
     times: [0.6, 1.2, 1.8]
     upper_pad: [0.0, 0.5, 0.8]
     lower_pad: [0.0, 0.5, 0.2]
   duration: 2.0
 
-# A task given as knots of jaw offset and pad angles.
+# The Fig. 16 cone with sphere moved by a task given as knots of jaw offset and pad angles.
 task_knots:
   object: cone_sphere
   R_FO_rpy_deg: [90, 0, 0]
-  grasp: {initial_separation: 0.0505, grasp_force: 5.0}
+  grasp: {grasp_force: 5.0}
   task:
     times: [0.6, 1.0, 1.4, 1.8]
     offset: [0.0, 0.008, 0.008, 0.0]
@@ -48,18 +54,19 @@ task_knots:
     lower_pad: [0.0, 0.0, -0.3, -0.3]
   duration: 2.0
 
+# Explore an ellipsoid by rolling it and fit its shape (contacts from Drake's contact results).
 # Explore an unknown object by rolling it between the pads (dxgrip explore): the jaw normals
 # vertical (the object rests on the lower pad while the jaws close: closing on a free object
-# with horizontal normals lets it fall some 7 mm first), guarded closing, then the
-# figure-eight gait of drake_dxgrip.explorer for 20 s.  Contacts from the exact contact
-# results (the hydroelastic contact surfaces).  The grasp's admittance is 10x the default so
+# with horizontal normals lets it slide some 3 mm first), guarded closing, then the
+# figure-eight gait of drake_dxgrip.systems.exploration_gait for 20 s.  Contacts from the
+# exact contact results (the hydroelastic contact surfaces).  The grasp's admittance is 10x the default so
 # that the jaws follow the ellipsoid's changing width (about 3 cm/s while rolling; at 2.5x the
 # squeeze fell to zero and the grasp was lost after 11 s).
 explore:
   object: ellipsoid:0.03,0.025,0.022
   R_FO_rpy_deg: [0, 0, 0]
   R_WF_rpy_deg: [0, 0, 0]
-  grasp: {initial_separation: 0.0445, grasp_force: 5.0, admittance: 0.02}
+  grasp: {grasp_force: 5.0, admittance: 0.02}
   duration: 20.0
   exploration:
     contacts: contact_results
@@ -74,6 +81,7 @@ explore:
     speed: 0.04
     sweep_radius: 0.017
 
+# Explore the ellipsoid with intrinsic tactile sensing: contacts from noisy F/T sensors.
 # The same with intrinsic tactile sensing: the contacts from the force/torque sensors'
 # wrenches, the sensors with noise of 1 % of full scale (full scale taken as 20 N and
 # 0.2 N m, a Nano17-class sensor: 0.2 N and 0.002 N m standard deviations).
@@ -81,7 +89,7 @@ explore_tactile:
   object: ellipsoid:0.03,0.025,0.022
   R_FO_rpy_deg: [0, 0, 0]
   R_WF_rpy_deg: [0, 0, 0]
-  grasp: {initial_separation: 0.0445, grasp_force: 5.0, admittance: 0.02}
+  grasp: {grasp_force: 5.0, admittance: 0.02}
   ft_sensor: {noise_std_force: 0.2, noise_std_torque: 0.002, seed: 0}
   duration: 20.0
   exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
@@ -89,15 +97,15 @@ explore_tactile:
 
 # The paper's Fig. 16 object (a hemisphere on a 45 deg cone) explored like the ellipsoid.  Its
 # reconstruction misses issue 5's targets (8.5-10 % rms radial error after 20 s): see
-# benchmarks/bench_exploration.py and drake_dxgrip/explorer.py (lying on a generator it can
-# only precess, within the jaws' reach; its conical side has no curvature, hence no holonomy;
-# on its apex the soft-finger model fails and the pose estimate drifts), which leave about half
-# its azimuths unexplored.
+# benchmarks/bench_exploration.py and drake_dxgrip/systems/exploration_gait.py (lying on a
+# generator it can only precess, within the jaws' reach; its conical side has no curvature,
+# hence no holonomy; on its apex the soft-finger model fails and the pose estimate drifts),
+# which leave about half its azimuths unexplored.
 explore_cone:
   object: cone_sphere
   R_FO_rpy_deg: [90, 0, 0]
   R_WF_rpy_deg: [0, 0, 0]
-  grasp: {initial_separation: 0.0505, grasp_force: 5.0, admittance: 0.02}
+  grasp: {grasp_force: 5.0, admittance: 0.02}
   duration: 20.0
   exploration: {contacts: contact_results, degree: 4, regularization: "1e-6",
                 weighting: directions, speed: 0.04, sweep_radius: 0.017}
