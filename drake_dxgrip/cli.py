@@ -155,7 +155,7 @@ def _plan(args) -> int:
     data["object"] = repr(surface)
     data["tolerance"] = {"position_m": scenario.tolerance.position,
                          "angle_deg": scenario.tolerance.angle_deg}
-    outputs.write("--out", lambda p: p.write_text(json.dumps(data, indent=1), encoding="utf-8"))
+    outputs.write("--out", lambda p: p.write_text(json_text(data, indent=1), encoding="utf-8"))
     outputs.write("--plot", lambda p: _plot_plan(p, surface, plan, obstacles, scenario,
                                                  quiet=args.quiet))
     summary = {k: data[k] for k in ("planning_time_s", "moves", "move_bound", "path_length_m",
