@@ -44,6 +44,8 @@ def test_the_version_has_one_source_pyproject(monkeypatch):
     def not_installed(name):
         raise importlib.metadata.PackageNotFoundError(name)
 
-    # A source checkout that was never installed reads pyproject.toml itself.
+    # A source checkout that was never installed reads pyproject.toml itself; an installed
+    # copy without its metadata has no pyproject.toml beside it.
+    from_source = Path(drake_dxgrip.__file__).resolve().parents[1] == ROOT
     monkeypatch.setattr(importlib.metadata, "version", not_installed)
-    assert drake_dxgrip._version() == version
+    assert drake_dxgrip._version() == (version if from_source else "0+unknown")
