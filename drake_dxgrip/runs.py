@@ -239,8 +239,37 @@ class _GraspWatch:
 # --------------------------------------------------------------------------- simulate
 
 
-@dataclass
-class SimulationResult:
+@dataclass(kw_only=True)
+class GraspOutcome:
+    """How the grasp of a run went (SI units); :class:`SimulationResult` and
+    :class:`ExplorationResult` hold it."""
+
+    # When the grasp was established (the squeeze reached grasp.established_force), None if
+    # never.
+    grasp_established_at: float | None = None
+    # When the grasp was first reported lost, None if never, and why (the squeeze, or the
+    # object out of contact with a pad), or "".
+    grasp_lost_at: float | None = None
+    grasp_lost_reason: str = ""
+    # Why the grasp did not form (one line naming the object's width and the jaw opening;
+    # the run stopped there), or "".
+    grasp_failure: str = ""
+    # The object's width along the pad normal and the jaws' start separation, m.
+    object_width: float = math.nan
+    initial_separation: float = math.nan
+
+    def grasp_summary(self) -> dict:
+        """The grasp's figures as ``--json`` gives them."""
+        return {"grasp_established_at_s": self.grasp_established_at,
+                "grasp_lost_at_s": self.grasp_lost_at,
+                "grasp_lost_reason": self.grasp_lost_reason or None,
+                "grasp_failure": self.grasp_failure or None,
+                "object_width_m": self.object_width,
+                "initial_separation_m": self.initial_separation}
+
+
+@dataclass(kw_only=True)
+class SimulationResult(GraspOutcome):
     """What :func:`simulate` measured (SI units)."""
 
     # Simulated and wall-clock seconds.
@@ -248,24 +277,11 @@ class SimulationResult:
     wall_time: float
     # The grasp controller's mode at the end (0 closing, 1 holding, 2 lost, 3 failed).
     grasp_mode: float
-    # When the grasp was first reported lost, None if never.
-    grasp_lost_at: float | None
     # The lower pad's normal force at the end, N.
     grasp_force: float
     # World poses of REPORTED_BODIES at the start and the end.
     initial_poses: dict
     final_poses: dict
-    # When the grasp was established (the squeeze reached grasp.established_force), None if
-    # never.
-    grasp_established_at: float | None = None
-    # Why the grasp did not form (one line naming the object's width and the jaw opening;
-    # the run stopped there), or "".
-    grasp_failure: str = ""
-    # The object's width along the pad normal and the jaws' start separation, m.
-    object_width: float = math.nan
-    initial_separation: float = math.nan
-    # Why the grasp was lost (the squeeze, or the object out of contact with a pad), or "".
-    grasp_lost_reason: str = ""
 
     @property
     def realtime_rate(self) -> float | None:
@@ -347,8 +363,8 @@ def measure_roll(scenario: StationScenario) -> dict:
 # --------------------------------------------------------------------------- explore
 
 
-@dataclass
-class ExplorationResult:
+@dataclass(kw_only=True)
+class ExplorationResult(GraspOutcome):
     """What :func:`run_exploration` measured (SI units)."""
 
     # The fit in the estimate's frame E (None if it could not be fitted: see fit_error).
@@ -359,9 +375,8 @@ class ExplorationResult:
     points_E: np.ndarray
     # The estimate's frame in the object's, from the true pose at the estimate's start.
     X_OE: RigidTransform | None
-    # Simulated seconds; the time the grasp was lost (None if it held).
+    # Simulated seconds.
     duration: float
-    grasp_lost_at: float | None
     # Online coverage of the samples at the fit's degree.
     coverage: float
     # Final pose-estimate error, frames aligned: metres and radians.
@@ -379,15 +394,6 @@ class ExplorationResult:
     # When the jaw command first needed a crank beyond its joint range (held by the hard
     # stops, so the jaws lagged the command), None if never.
     jaw_beyond_limits_at: float | None = None
-    # When the grasp was established, None if never; why it did not form (the run stopped
-    # there), or ""; the object's width along the pad normal and the jaws' start
-    # separation, m.
-    grasp_established_at: float | None = None
-    grasp_failure: str = ""
-    object_width: float = math.nan
-    initial_separation: float = math.nan
-    # Why the grasp was lost (the squeeze, or the object out of contact with a pad), or "".
-    grasp_lost_reason: str = ""
 
     @property
     def samples(self) -> int:
@@ -396,13 +402,7 @@ class ExplorationResult:
     def summary(self) -> dict:
         """A JSON-ready summary."""
         out = {"samples": self.samples, "coverage": self.coverage,
-               "duration_s": self.duration,
-               "grasp_established_at_s": self.grasp_established_at,
-               "grasp_lost_at_s": self.grasp_lost_at,
-               "grasp_lost_reason": self.grasp_lost_reason or None,
-               "grasp_failure": self.grasp_failure or None,
-               "object_width_m": self.object_width,
-               "initial_separation_m": self.initial_separation,
+               "duration_s": self.duration, **self.grasp_summary(),
                "jaw_beyond_limits_at_s": self.jaw_beyond_limits_at,
                "pose_drift_position_m": self.drift_position,
                "pose_drift_angle_rad": self.drift_angle,
