@@ -28,7 +28,12 @@ from pydrake.math import RigidTransform
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import EventStatus
 
-from drake_dxgrip.errors import ExplorationError, ReconstructionError, ScenarioError
+from drake_dxgrip.errors import (
+    ExplorationError,
+    GripperError,
+    ReconstructionError,
+    ScenarioError,
+)
 from drake_dxgrip.objects import parse_object_spec
 from drake_dxgrip.outputs import write_atomically
 from drake_dxgrip.reconstruction import FitResult, check_regularization
@@ -331,25 +336,40 @@ def measure_roll(scenario: StationScenario) -> dict:
     happened), the sphere's rotation (rad) and ``d / (2 r)``, and the real-time rate.
 
     The rotation and ``d`` are taken from ``task.times[0] - 0.05`` s (grasped, before the
-    shift) to ``duration``.
+    shift) to ``duration``.  A grasp that does not form, or is lost, raises
+    :class:`~drake_dxgrip.errors.GripperError`: there is no roll to measure.
     """
     spec = parse_object_spec(scenario.object)
     if spec.kind != "sphere" or not scenario.task.times:
         raise ScenarioError("measure_roll needs a sphere and task knots for the jaw offset, got "
                             f"object {scenario.object!r} and {len(scenario.task.times)} knots")
+    start = check_grasp_can_form(scenario)
     diagram = MakeDxGripStation(scenario)
     simulator = make_simulator(diagram, scenario)
     plant = station_plant(diagram)
-    context = plant.GetMyContextFromRoot(simulator.get_context())
+    root = simulator.get_context()
+    context = plant.GetMyContextFromRoot(root)
+    watch = _GraspWatch(diagram, plant, scenario, start, stop_when_lost=True)
+    simulator.set_monitor(watch)
 
     def poses():
         return list(_world_poses(plant, context).values())
 
+    def held():  # a roll measured without a grasp would be a wrong figure, not a measurement
+        failure = watch.failure(root)
+        if failure:
+            raise GripperError(f"measure_roll: {failure}")
+        if watch.lost_at is not None:
+            raise GripperError(f"measure_roll: the grasp was lost at t = {watch.lost_at:.3f} s: "
+                               f"{watch.lost_reason}")
+
     wall = time.perf_counter()
     simulator.AdvanceTo(scenario.task.times[0] - 0.05)
+    held()
     a = poses()
     simulator.AdvanceTo(scenario.duration)
     wall = time.perf_counter() - wall
+    held()
     b = poses()
     d = float(np.linalg.norm((b[1].translation() - a[1].translation())
                              - (b[2].translation() - a[2].translation())))
