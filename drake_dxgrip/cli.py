@@ -158,15 +158,18 @@ def _plan(args) -> int:
     outputs.write("--out", lambda p: p.write_text(json_text(data, indent=1), encoding="utf-8"))
     outputs.write("--plot", lambda p: _plot_plan(p, surface, plan, obstacles, scenario,
                                                  quiet=args.quiet))
-    summary = {k: data[k] for k in ("planning_time_s", "moves", "move_bound", "path_length_m",
-                                    "position_error_m", "angle_error_deg", "waypoints")}
+    summary = {k: data[k] for k in ("planning_time_s", "moves", "move_bound",
+                                    "rolling_length_m", "path_length_m", "lower_bound_m",
+                                    "lower_bound_kind", "position_error_m", "angle_error_deg",
+                                    "waypoints")}
     summary.update(out=outputs.path("--out"), plot=outputs.path("--plot"),
                    object=data["object"])
     if args.json:
         print(json_text(summary))
     else:
         print(f"planned in {plan.planning_time_s:.2f} s: {plan.moves} moves (bound "
-              f"{plan.move_bound}), {plan.path_length_m:.3f} m of rolling; final error "
+              f"{plan.move_bound}), {plan.rolling_length_m:.3f} m of rolling (lower bound "
+              f"{plan.lower_bound_m:.3f} m); final error "
               f"{plan.position_error_m * 1e3:.3f} mm, {np.rad2deg(plan.angle_error_rad):.4f} deg")
         print(wrote({outputs.path("--out"): "the plan, JSON",
                       outputs.path("--plot"): "its plot"})
@@ -192,7 +195,7 @@ def _plot_plan(path_png, surface, plan, obstacles, scenario, *, quiet: bool) -> 
         progress.close()
     plot_plan(surface, plan, rolled, path_png, obstacles=obstacles,
               goal_contact=np.asarray(scenario.goal.contact, float),
-              title=f"{surface!r}: {plan.moves} moves, {plan.path_length_m:.2f} m rolled, "
+              title=f"{surface!r}: {plan.moves} moves, {plan.rolling_length_m:.2f} m rolled, "
                     f"final error {plan.position_error_m * 1e3:.2f} mm, "
                     f"{np.rad2deg(plan.angle_error_rad):.3f} deg")
 

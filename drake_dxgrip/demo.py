@@ -69,6 +69,7 @@ class DemoSummary:
     plan_moves: int | None
     plan_move_bound: int | None
     plan_rolled_length_m: float | None
+    plan_lower_bound_m: float | None
     plan_position_error_m: float | None
     plan_angle_error_deg: float | None
     station_realtime_rate: float | None
@@ -219,7 +220,7 @@ def run_demo(plot_path: str | None = "dxgrip_demo.png", seed: int = 0,
         random_roll_wall_time_s=wall,
         **(planned or dict.fromkeys(
             ["plan_time_s", "plan_moves", "plan_move_bound", "plan_rolled_length_m",
-             "plan_position_error_m", "plan_angle_error_deg"])),
+             "plan_lower_bound_m", "plan_position_error_m", "plan_angle_error_deg"])),
         **(simulated or dict.fromkeys(
             ["station_realtime_rate", "station_roll_rad", "station_roll_expected_rad"])),
         plot=plot_path,
@@ -247,7 +248,8 @@ def _plan_corridor(phases: PhaseProgress) -> dict:
         plan_time_s=plan.planning_time_s,
         plan_moves=plan.moves,
         plan_move_bound=plan.move_bound,
-        plan_rolled_length_m=plan.path_length_m,
+        plan_rolled_length_m=plan.rolling_length_m,
+        plan_lower_bound_m=plan.lower_bound_m,
         plan_position_error_m=float(np.linalg.norm(contact - scenario.goal.contact)),
         plan_angle_error_deg=float(np.degrees(rotation_angle(
             rolled.X_PO.rotation().matrix(), goal.rotation().matrix()))),
@@ -284,7 +286,8 @@ def format_summary(s: DemoSummary) -> str:
         rows += [
             ("corridor plan (1 %)", f"{s.plan_time_s:.2f} s: {s.plan_moves} moves (a-priori "
                                     f"bound {s.plan_move_bound}), "
-                                    f"{s.plan_rolled_length_m:.1f} m of rolling"),
+                                    f"{s.plan_rolled_length_m:.1f} m of rolling (lower "
+                                    f"bound {s.plan_lower_bound_m:.3f} m)"),
             ("  rolled end vs goal", f"{s.plan_position_error_m * 1e3:.3f} mm, "
                                      f"{s.plan_angle_error_deg:.4f} deg (tolerance 10 mm, "
                                      f"3.6 deg)"),

@@ -21,6 +21,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from drake_dxgrip.planners.local import plan_local
@@ -35,6 +36,7 @@ from drake_dxgrip.planners.scenario import PlannerSpec
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_dxgrip.errors import GeometryError, PlanningError, RollingError
+from drake_dxgrip.geometry.geodesics import geodesic_between
 from drake_dxgrip.geometry.surfaces import Surface
 from drake_dxgrip.rolling import (
     RollingState,
@@ -89,8 +91,31 @@ class RollingPlan:
         return len(self.plane_path) - 1
 
     @property
-    def path_length_m(self) -> float:
+    def rolling_length_m(self) -> float:
+        """Length of the plane path, metres: also the length of the contact's path on the
+        object (rolling has no slip)."""
         return float(np.linalg.norm(np.diff(self.plane_path, axis=0), axis=1).sum())
+
+    @property
+    def path_length_m(self) -> float:
+        """:attr:`rolling_length_m` under its former name (kept for compatibility)."""
+        return self.rolling_length_m
+
+    @cached_property
+    def _lower_bound_terms(self) -> tuple[float, float, str]:
+        return rolling_lower_bound_terms(self.surface, self.start_pose, self.goal_pose)
+
+    @property
+    def lower_bound_m(self) -> float:
+        """:func:`rolling_lower_bound` of the start and goal poses, metres (computed once)."""
+        plane_m, object_m, _ = self._lower_bound_terms
+        return max(plane_m, object_m)
+
+    @property
+    def lower_bound_kind(self) -> str:
+        """The distance on the object that entered :attr:`lower_bound_m`: ``"geodesic"`` or
+        ``"chord"`` (see :func:`rolling_lower_bound_terms`)."""
+        return self._lower_bound_terms[2]
 
     def to_dict(self) -> dict:
         """The plan as JSON-able data (4x4 lists for poses, n x 2 list for the path)."""
@@ -102,11 +127,55 @@ class RollingPlan:
             "planning_time_s": self.planning_time_s,
             "move_bound": int(self.move_bound),
             "moves": int(self.moves),
+            "rolling_length_m": self.rolling_length_m,
             "path_length_m": self.path_length_m,
+            "lower_bound_m": self.lower_bound_m,
+            "lower_bound_kind": self.lower_bound_kind,
             "position_error_m": self.position_error_m,
             "angle_error_deg": float(np.rad2deg(self.angle_error_rad)),
             "waypoints": len(self.waypoints),
         }
+
+
+def rolling_lower_bound_terms(surface: Surface, X_PO_start,
+                              X_PO_goal) -> tuple[float, float, str]:
+    """The two terms of :func:`rolling_lower_bound`: ``(plane_m, object_m, object_kind)``.
+
+    ``plane_m`` is the distance on the plane between the start and goal contact points;
+    ``object_m`` a lower bound on the distance along the object's surface between its start
+    and goal contact points: the geodesic distance (``object_kind`` ``"geodesic"``, from
+    :func:`~drake_dxgrip.geometry.geodesic_between`) or, where that fails (goal contact far
+    from the start's: beyond the injectivity radius, near-antipodal) or its geodesic passes a
+    conjugate point (so is not the shortest), the chord, the straight-line distance in O
+    (``"chord"``: never more than the geodesic distance).
+    """
+    a = state_from_pose(surface, X_PO_start, resting_tolerance=1e-6)
+    b = state_from_pose(surface, X_PO_goal, resting_tolerance=1e-6)
+    plane_m = float(np.linalg.norm(b.x - a.x))
+    try:
+        g = geodesic_between(surface, a.contact, b.contact)
+    except GeometryError:
+        g = None
+    if g is not None and not np.any(g.jacobi[1:] < 0.0):  # no conjugate point passed
+        return plane_m, g.length, "geodesic"
+    p_a = surface.point(a.chart, *a.u)
+    p_b = surface.point(b.chart, *b.u)
+    return plane_m, float(np.linalg.norm(p_b - p_a)), "chord"
+
+
+def rolling_lower_bound(surface: Surface, X_PO_start, X_PO_goal) -> float:
+    """A lower bound (metres) on the rolling length of any motion of ``surface`` from pose
+    ``X_PO_start`` to ``X_PO_goal`` (``X_PO``, resting on the plane z = 0): the larger of the
+    plane displacement between the start and goal contact points and the distance on the
+    object between its start and goal contact points (the geodesic distance, else the chord:
+    :func:`rolling_lower_bound_terms`).  Both hold since rolling has no slip: the plane path
+    and the contact's path on the object have the same length.
+
+    It bounds motions that reach the goal exactly; a plan that stops inside its tolerance may
+    be shorter than it by about that tolerance.
+    """
+    plane_m, object_m, _ = rolling_lower_bound_terms(surface, X_PO_start, X_PO_goal)
+    return max(plane_m, object_m)
 
 
 #: Largest wall-clock time (s) of the collision-free sampling phase (RRTConnect, which ignores

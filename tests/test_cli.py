@@ -29,6 +29,8 @@ def test_demo_prints_consistent_figures(tmp_path, dxgrip):
     assert summary["plan_position_error_m"] <= 0.01
     assert summary["plan_angle_error_deg"] <= 3.6
     assert summary["plan_moves"] <= summary["plan_move_bound"]
+    # Its goal is 1 m along the corridor: at least 1 m of rolling.
+    assert 1.0 - 1e-9 <= summary["plan_lower_bound_m"] <= summary["plan_rolled_length_m"]
     # The simulated DxGrip-II rolls the sphere as the kinematics says (2 %).
     assert summary["station_roll_rad"] == pytest.approx(summary["station_roll_expected_rad"],
                                                         rel=0.02)
@@ -57,6 +59,22 @@ def test_plan_writes_plan_json_summary_and_plot(tmp_path, dxgrip):
     assert np.array(data["start_pose"]).shape == (4, 4)
     assert np.array(data["plane_path"]).shape[1] == 2
     assert plot.stat().st_size > 10_000
+    # The rolling length and its lower bound: here the plane displacement to the goal contact
+    # (the great-circle distance between the contacts on the sphere is 0.05 m x 30 deg).
+    for d in (summary, data):
+        assert d["rolling_length_m"] == d["path_length_m"] > 0
+        assert d["lower_bound_m"] == pytest.approx(np.hypot(0.1, 0.03), abs=1e-9)
+        assert d["lower_bound_m"] <= d["rolling_length_m"]
+    # The paper's corridor: 1 m along it, so at least 1 m of rolling.
+    rc, stdout, err = dxgrip("plan", "--scenario", "paper_corridor", "--json", "--quiet",
+                             "--out", out)
+    assert rc == 0, err
+    summary, data = json.loads(stdout), json.loads(out.read_text())
+    for d in (summary, data):
+        assert d["rolling_length_m"] == d["path_length_m"]
+        assert 1.0 - 1e-9 <= d["lower_bound_m"] <= d["rolling_length_m"]
+        assert d["lower_bound_kind"] == "geodesic"
+    assert summary["lower_bound_m"] == data["lower_bound_m"]
     # The scenario text is merged over the file.
     rc, _, err = dxgrip("plan", scenario, "--scenario-text",
                         "tolerance: {position: -1}", "--quiet")

@@ -232,8 +232,8 @@ def test_plan_names_the_files_it_wrote(tmp_path, dxgrip):
                              SHORT_PLAN, "--out", out, "--plot", plot)
     assert rc == 0, err
     assert f"wrote {out} (the plan, JSON), {plot} (its plot)" in stdout
-    assert re.search(r"planned in [\d.]+ s: \d+ moves .* [\d.]+ m of rolling; final error "
-                     r"[\d.]+ mm, [\d.]+ deg", stdout)
+    assert re.search(r"planned in [\d.]+ s: \d+ moves .* [\d.]+ m of rolling \(lower bound "
+                     r"[\d.]+ m\); final error [\d.]+ mm, [\d.]+ deg", stdout)
     assert json.loads(out.read_text())["moves"] > 0 and plot.stat().st_size > 10_000
     for desc in ("plan", "plot"):  # planning, then rolling the plan for its plot
         lines = [line for line in err.splitlines() if line.startswith(f"{desc}:")]
