@@ -9,6 +9,7 @@ from pydrake.math import RigidTransform
 from drake_dxgrip.errors import ExplorationError
 from drake_dxgrip.gripper import dxgrip_geometry
 from drake_dxgrip.scenario import load_named_station_scenario
+from drake_dxgrip.systems.shape_reconstructor import thin_points
 
 
 def test_exploration_task_is_seeded_smooth_and_keeps_the_offset_on_the_pads():
@@ -106,3 +107,27 @@ def test_a_lost_grasp_stops_sampling_and_keeps_the_samples():
     assert run.port("reconstructor.sample_count")[0] == count
     np.testing.assert_array_equal(run.sink.points, kept)
     assert run.port("reconstructor.estimated_pose").IsExactlyEqualTo(X_WE)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_thinning_keeps_the_greedy_subset_spaced_and_maximal(seed):
+    rng = np.random.default_rng(seed)
+    first = rng.uniform(-1e-3, 1e-3, 3)
+    candidates = rng.uniform(-3e-3, 3e-3, (int(rng.integers(1, 120)), 3))
+    spacing = float(rng.uniform(2e-4, 1.5e-3))
+    kept = thin_points(first, candidates, spacing)
+    # The greedy pass written the plain way, one distance at a time.
+    expected = [first]
+    for v in candidates:
+        if min(np.linalg.norm(v - k) for k in expected) >= spacing:
+            expected.append(v)
+    assert np.array_equal(kept, np.array(expected[1:]).reshape(-1, 3))
+    # Spaced: every two kept points (and the first) at least `spacing` apart; maximal: every
+    # candidate left out is nearer than that to one kept before it.
+    chosen = np.vstack([first, kept])
+    gaps = np.linalg.norm(chosen[:, None] - chosen[None], axis=2)
+    assert np.all(gaps[np.triu_indices(len(chosen), 1)] >= spacing)
+    for v in candidates:
+        assert np.min(np.linalg.norm(chosen - v, axis=1)) < spacing or \
+            any(np.array_equal(v, k) for k in kept)
+    assert thin_points(first, np.zeros((0, 3)), spacing).shape == (0, 3)

@@ -62,19 +62,31 @@ def deepest_contact_point(surface, n_W, line_tolerance: float | None = None,
     """
     mesh = surface.tri_mesh_W() if surface.is_triangle() else surface.poly_mesh_W()
     n = np.asarray(n_W, float)
-    vertices = np.array([np.asarray(mesh.vertex(i), float).ravel()
-                         for i in range(mesh.num_vertices())])
+    vertices = np.array([mesh.vertex(i) for i in range(mesh.num_vertices())],
+                        dtype=float).reshape(-1, 3)
     heights = vertices @ n
     depth = float(heights.min())
     c = np.asarray(surface.centroid(), float).ravel()
     point = c + n * (depth - c @ n)
     if line_tolerance is None:
         return point
-    kept = [point]
-    for v in vertices[heights <= depth + line_tolerance]:
-        if min(float(np.linalg.norm(v - k)) for k in kept) >= spacing:
-            kept.append(v)
-    return point, np.array(kept[1:]).reshape(-1, 3)
+    return point, thin_points(point, vertices[heights <= depth + line_tolerance], spacing)
+
+
+def thin_points(first, candidates, spacing: float) -> np.ndarray:
+    """The ``candidates`` (m, 3) kept, in order, by a greedy pass: each is kept when it is at
+    least ``spacing`` from ``first`` (3,) and from every candidate kept before it.  Returns
+    (k, 3).  The distances are computed at once; only the greedy pass is a loop."""
+    candidates = np.asarray(candidates, dtype=float).reshape(-1, 3)
+    if not len(candidates):
+        return candidates
+    far_first = np.linalg.norm(candidates - first, axis=1) >= spacing
+    near = np.linalg.norm(candidates[:, None] - candidates[None], axis=2) < spacing
+    kept = np.zeros(len(candidates), dtype=bool)
+    for i in np.flatnonzero(far_first):
+        if not near[i, kept].any():
+            kept[i] = True
+    return candidates[kept]
 
 
 class ShapeReconstructor(LeafSystem):
