@@ -29,7 +29,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from drake_dxgrip.planners.rolling_planner import PlannerSettings, plan_rolling  # noqa: E402
+from drake_dxgrip.planners.rolling_planner import (  # noqa: E402
+    PlannerSettings,
+    plan_rolling,
+    rolling_lower_bound,
+)
 from drake_dxgrip.planners.sampling import rotation_angle  # noqa: E402
 from drake_dxgrip.planners.scenario import load_scenario  # noqa: E402
 from ompl_control_peer import solve_with_ompl_control  # noqa: E402
@@ -56,7 +60,8 @@ def ours(scenario, surface, obstacles, tol, repeats):
                for X, xy in zip(rolled.poses(), rolled.x))
     return {"time_s": statistics.median(times), "solved": e_p <= tol[0] and e_a <= tol[1]
             and free, "position_error_m": e_p, "angle_error_rad": e_a, "moves": plan.moves,
-            "bound": plan.move_bound, "rolled_m": plan.path_length_m, "free": free}
+            "bound": plan.move_bound, "rolled_m": plan.rolling_length_m,
+            "lower_bound_m": plan.lower_bound_m, "free": free}
 
 
 def main():
@@ -77,14 +82,18 @@ def main():
     print(f"\nPaper corridor problem: {surface!r}, corridor 0.55 m x 0.25 m, "
           f"goal 1 m away at rpy (0, 20, 90) deg")
     header = (f"{'tolerance':<8} {'planner':<22} {'time s':>8} {'solved':>7} {'pos err mm':>11} "
-              f"{'ang err deg':>12} {'moves':>7} {'bound':>7} {'rolled m':>9}")
+              f"{'ang err deg':>12} {'moves':>7} {'bound':>7} {'rolled m':>9} "
+              f"{'lower bound m':>14}")
     print(header)
     print("-" * len(header))
+    lower_bound = rolling_lower_bound(surface, scenario.start_pose(surface),
+                                      scenario.goal_pose(surface))
     for name, tol in TOLERANCES.items():
         r = ours(scenario, surface, obstacles, tol, args.repeats)
         print(f"{name:<8} {'dxgrip local-local':<22} {r['time_s']:8.3f} {str(r['solved']):>7} "
               f"{r['position_error_m'] * 1e3:11.3f} {np.degrees(r['angle_error_rad']):12.4f} "
-              f"{r['moves']:7d} {r['bound']:7d} {r['rolled_m']:9.1f}")
+              f"{r['moves']:7d} {r['bound']:7d} {r['rolled_m']:9.1f} "
+              f"{r['lower_bound_m']:14.3f}")
         for peer in args.peers.split(","):
             t0 = time.perf_counter()
             out = solve_with_ompl_control(
@@ -95,7 +104,7 @@ def main():
             print(f"{name:<8} {'OMPL ' + peer:<22} {wall:8.3f} {str(out['solved']):>7} "
                   f"{out['position_error_m'] * 1e3:11.3f} "
                   f"{np.degrees(out['angle_error_rad']):12.4f} {out['controls']:7d} "
-                  f"{'':>7} {out['plane_path_length_m']:9.1f}")
+                  f"{'':>7} {out['plane_path_length_m']:9.1f} {lower_bound:14.3f}")
     print("\nOMPL rows: moves = controls of the best (approximate) solution; time = the budget "
           "spent.\n")
 
