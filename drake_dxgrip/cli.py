@@ -161,14 +161,15 @@ def _plan(args) -> int:
     summary = {k: data[k] for k in ("planning_time_s", "moves", "move_bound",
                                     "rolling_length_m", "path_length_m", "lower_bound_m",
                                     "lower_bound_kind", "position_error_m", "angle_error_deg",
-                                    "waypoints")}
+                                    "waypoints", "method")}
     summary.update(out=outputs.path("--out"), plot=outputs.path("--plot"),
                    object=data["object"])
     if args.json:
         print(json_text(summary))
     else:
-        print(f"planned in {plan.planning_time_s:.2f} s: {plan.moves} moves (bound "
-              f"{plan.move_bound}), {plan.rolling_length_m:.3f} m of rolling (lower bound "
+        how = ("direct" if plan.method == "direct" else f"bound {plan.move_bound}")
+        print(f"planned in {plan.planning_time_s:.2f} s: {plan.moves} moves ({how}), "
+              f"{plan.rolling_length_m:.3f} m of rolling (lower bound "
               f"{plan.lower_bound_m:.3f} m); final error "
               f"{plan.position_error_m * 1e3:.3f} mm, {np.rad2deg(plan.angle_error_rad):.4f} deg")
         print(wrote({outputs.path("--out"): "the plan, JSON",

@@ -1,4 +1,8 @@
 """Rolling planners for manipulation by rolling (plain numpy/scipy; no Drake diagram needed).
 
-The local-local planner of the paper and the global planner among obstacles arrive here.
+``rolling_planner.plan_rolling`` plans among obstacles by one of two methods
+(``planner.method``): the paper's local-local planner (``local``, ``loops``) along a
+collision-free configuration path (``sampling``), or short pieces solved directly
+(``direct``, ``optimization``).  ``obstacles`` and ``convex`` check poses; ``scenario`` is the
+planning scenario's schema.
 """

@@ -346,6 +346,37 @@ class Obstacles:
             out["workspace"] = self.workspace_distance(p_xy)
         return out
 
+    def signed_distances_batch(self, R_PO, p_PO, near: float = 0.05):
+        """Signed distances (m) of many poses to the walls, the ceiling and the boxes (not the
+        workspace, a constraint of the contact point): ``(names, sd (n, k))`` for ``R_PO``
+        (n, 3, 3) and ``p_PO`` (n, 3).  A box is searched (:func:`box_signed_distance`) only
+        for poses whose bounding box comes within ``near`` metres of it; farther, its
+        distance is the gap between the two bounding boxes, a lower bound."""
+        R, p = np.asarray(R_PO, dtype=float), np.asarray(p_PO, dtype=float)
+        names, cols = [], []
+        if self.exact:
+            ext_hi = ext_lo = np.sqrt(np.einsum("nij,j->ni", R * R, self._a2))
+        else:
+            W = R @ self._Vt  # (n, 3, nv)
+            ext_hi, ext_lo = W.max(axis=2), -W.min(axis=2)
+        if self._half_width < math.inf:
+            names += ["left wall", "right wall"]
+            cols += [self._half_width - (p[:, 1] + ext_hi[:, 1]),
+                     self._half_width - (ext_lo[:, 1] - p[:, 1])]
+        if self._height < math.inf:
+            names.append("ceiling")
+            cols.append(self._height - (p[:, 2] + ext_hi[:, 2]))
+        for i, box in enumerate(self.boxes):
+            gap = np.maximum(self._box_lo[i] - (p + ext_hi), (p - ext_lo) - self._box_hi[i])
+            sd = gap.max(axis=1)
+            for j in np.flatnonzero(sd < near):
+                sd[j] = box_signed_distance(self._support_P(R[j]), box.center - p[j],
+                                            box.size)[0]
+            names.append(f"box {i}")
+            cols.append(sd)
+        sd = np.column_stack(cols) if cols else np.zeros((len(R), 0))
+        return names, sd
+
     def signed_distances(self, X_PO, p_xy=None) -> dict[str, float]:
         """:meth:`signed_distances_Rp` of a pose ``X_PO`` (RigidTransform or (4, 4))."""
         return self.signed_distances_Rp(*_pose_arrays(X_PO), p_xy)

@@ -85,6 +85,9 @@ class RollingPlan:
     position_error_m: float
     angle_error_rad: float
     pieces: list = field(default_factory=list)
+    #: How it was made: "local_local" or "direct" (PlannerSpec.method).  A direct plan has no
+    #: a-priori bound on its moves: its ``move_bound`` is its number of moves.
+    method: str = "local_local"
 
     @property
     def moves(self) -> int:
@@ -134,6 +137,7 @@ class RollingPlan:
             "position_error_m": self.position_error_m,
             "angle_error_deg": float(np.rad2deg(self.angle_error_rad)),
             "waypoints": len(self.waypoints),
+            "method": self.method,
         }
 
 
@@ -223,32 +227,12 @@ def _xy_bounds(obstacles: Obstacles, p_start, p_goal, margin):
     return (tuple(lo), tuple(hi))
 
 
-def plan_rolling(
-    surface: Surface,
-    X_PO_start,
-    X_PO_goal,
-    obstacles: Obstacles,
-    *,
-    position_tolerance: float,
-    angle_tolerance: float,
-    settings: PlannerSpec | None = None,
-    progress: Callable[[int, int, str], None] | None = None,
-) -> RollingPlan:
-    """Plan a rolling motion of ``surface`` from ``X_PO_start`` to ``X_PO_goal`` among
-    ``obstacles``: the final contact point within ``position_tolerance`` metres of the goal's
-    and the orientation within ``angle_tolerance`` radians (geodesic angle on SO(3)).
-
-    ``settings`` is the budget: a scenario's ``planner`` (a
-    :class:`~drake_dxgrip.planners.scenario.PlannerSpec`, the tuning at the
-    :class:`PlannerSettings` defaults) or a :class:`PlannerSettings` (budget and tuning);
-    default ``PlannerSettings()``.  ``progress(done, total, message)`` is called as pieces are
-    planned.  Raises :class:`PlanningError` naming the cause and the numbers: start or goal in
-    collision, an object that fits the corridor in no orientation, no collision-free path, a
-    tolerance beyond the move budget, or the time limit.
-    """
-    budget = PlannerSettings() if settings is None else settings
-    tuning = budget if isinstance(budget, PlannerSettings) else PlannerSettings()
-    t0 = time.perf_counter()
+def _endpoints_and_waypoints(surface, X_PO_start, X_PO_goal, obstacles, position_tolerance,
+                             angle_tolerance, budget, waypoint_step, t0, progress):
+    """What every method starts from: the start and goal states and poses, checked, and the
+    collision-free configuration path as waypoints ``[(p_xy, R_PO), ...]`` at most
+    ``waypoint_step`` (m, rad) apart.  Raises :class:`PlanningError` as :func:`plan_rolling`
+    documents."""
     if not (position_tolerance > 0 and angle_tolerance > 0):
         raise PlanningError(
             f"tolerances must be positive: position {position_tolerance} m, angle "
@@ -282,11 +266,48 @@ def plan_rolling(
         waypoints = plan_configuration_path(
             is_valid, (start.x, R_s), (goal.x, R_g), bounds,
             time_limit=sampling_time, seed=budget.seed,
-            resolution=0.005, max_waypoint_step=(tuning.waypoint_step_m,
-                                                 tuning.waypoint_step_rad),
+            resolution=0.005, max_waypoint_step=waypoint_step,
         )
     except NoConfigurationPath as exc:
         raise PlanningError(_no_path_message(exc, sampling_time, budget.time_limit)) from exc
+    return start, goal, X_start, X_goal, waypoints
+
+
+def plan_rolling(
+    surface: Surface,
+    X_PO_start,
+    X_PO_goal,
+    obstacles: Obstacles,
+    *,
+    position_tolerance: float,
+    angle_tolerance: float,
+    settings: PlannerSpec | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> RollingPlan:
+    """Plan a rolling motion of ``surface`` from ``X_PO_start`` to ``X_PO_goal`` among
+    ``obstacles``: the final contact point within ``position_tolerance`` metres of the goal's
+    and the orientation within ``angle_tolerance`` radians (geodesic angle on SO(3)).
+
+    ``settings`` is the budget: a scenario's ``planner`` (a
+    :class:`~drake_dxgrip.planners.scenario.PlannerSpec`, the tuning at the
+    :class:`PlannerSettings` defaults) or a :class:`PlannerSettings` (budget and tuning);
+    default ``PlannerSettings()``.  ``progress(done, total, message)`` is called as pieces are
+    planned.  Raises :class:`PlanningError` naming the cause and the numbers: start or goal in
+    collision, an object that fits the corridor in no orientation, no collision-free path, a
+    tolerance beyond the move budget, or the time limit.
+    """
+    budget = PlannerSettings() if settings is None else settings
+    tuning = budget if isinstance(budget, PlannerSettings) else PlannerSettings()
+    t0 = time.perf_counter()
+    if budget.method == "direct":
+        from drake_dxgrip.planners.direct import plan_direct
+
+        return plan_direct(surface, X_PO_start, X_PO_goal, obstacles,
+                           position_tolerance=position_tolerance,
+                           angle_tolerance=angle_tolerance, settings=budget, progress=progress)
+    start, goal, X_start, X_goal, waypoints = _endpoints_and_waypoints(
+        surface, X_PO_start, X_PO_goal, obstacles, position_tolerance, angle_tolerance,
+        budget, (tuning.waypoint_step_m, tuning.waypoint_step_rad), t0, progress)
     rho0 = tuning.loop_size_m or 0.5 * surface.inner_radius
     state, pieces, paths, bound = start, [], [start.x[None]], 0
     total = len(waypoints) - 1

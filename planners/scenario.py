@@ -76,6 +76,9 @@ PLANNABLE_KINDS = ("sphere", "ellipsoid", "harmonics")
 #: Deprecated keys of the planning scenario and their new names.
 RENAMED_KEYS = {"planner.time_limit_s": "planner.time_limit"}
 
+#: The planner's methods (PlannerSpec.method).
+PLANNER_METHODS = ("local_local", "direct")
+
 
 # -- schema -----------------------------------------------------------------------------------
 
@@ -179,6 +182,13 @@ class PlannerSpec:
 
     # Largest number of rolling moves the planner may try (an integer >= 1).
     max_moves: int = 20000
+
+    # How the plan is made: "local_local" (the paper's local-local planner along the
+    # configuration path: complete, with an a-priori bound on its moves, but long plans) or
+    # "direct" (the configuration path cut into short pieces, each piece's plane path solved
+    # for directly by least squares under the rolling constraint, all pieces at once:
+    # drake_dxgrip.planners.direct; plans an order of magnitude shorter, in more time).
+    method: str = "local_local"
 
     # Deprecated attribute name (the loader renames the YAML key).
     time_limit_s = renamed_attribute("PlannerSpec", "time_limit_s", "time_limit")
@@ -457,6 +467,10 @@ def _validate(s: PlanningScenario) -> None:
         raise ScenarioError(
             f"scenario field 'planner.seed' must be an integer >= 0, got {s.planner.seed!r}"
         )
+    if s.planner.method not in PLANNER_METHODS:
+        raise ScenarioError(
+            f"scenario field 'planner.method' must be one of {list(PLANNER_METHODS)}, got "
+            f"{s.planner.method!r}")
     if s.planner.max_moves < 1:
         raise ScenarioError(
             "scenario field 'planner.max_moves' must be an integer >= 1, got "

@@ -99,7 +99,8 @@ def test_plan_takes_a_named_scenario_of_a_file_or_of_planning_yaml(tmp_path, dxg
     assert ("scenario field 'tolerance.position' must be a positive number of metres, got "
             "-1.0") in err
     rc, _, err = dxgrip("plan", "--scenario", "corridor", "--quiet")
-    assert rc == 2 and "has no scenario named 'corridor' (top-level keys: paper_corridor)" in err
+    assert rc == 2 and ("has no scenario named 'corridor' (top-level keys: pad_reorient, "
+                        "paper_corridor)") in err
     rc, _, err = dxgrip("plan", scenarios, "--scenario", "middle", "--quiet")
     assert rc == 2 and "has no scenario named 'middle' (top-level keys: far, near)" in err
     rc, _, err = dxgrip("plan", "--quiet")

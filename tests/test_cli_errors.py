@@ -396,8 +396,8 @@ def test_plan_without_a_scenario_says_how_to_give_one(dxgrip, no_work):
     rc, _, err = dxgrip("plan", "--quiet")
     assert rc == 2
     assert one_line(err) == ("dxgrip plan: ScenarioError: no scenario given: give a "
-                             "SCENARIO_FILE, --scenario NAME (named ones: paper_corridor) or "
-                             "--scenario-text YAML")
+                             "SCENARIO_FILE, --scenario NAME (named ones: paper_corridor, "
+                             "pad_reorient) or --scenario-text YAML")
 
 
 def test_debug_shows_the_traceback(tmp_path, dxgrip, no_work):

@@ -182,7 +182,7 @@ def test_named_scenario_in_a_file(tmp_path):
 
 
 def test_the_repository_names_its_planning_scenarios():
-    assert named_scenarios() == ["paper_corridor"]
+    assert named_scenarios() == ["paper_corridor", "pad_reorient"]
     corridor = load_named_scenario("paper_corridor")
     assert corridor.object == "ellipsoid:0.15,0.15,0.10"
     assert corridor.planner.time_limit == 30.0

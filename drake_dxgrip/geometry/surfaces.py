@@ -161,6 +161,22 @@ def _check_positive_finite(name: str, value) -> float:
     return value
 
 
+def _compose_jet(D, radial) -> SurfaceJet:
+    """``f = rho d`` and its derivatives from the direction jet ``D = (d, d_u, d_v, d_uu,
+    d_uv)`` (``d_vv = -d``) and the radial jet ``(rho, rho_u, rho_v, rho_uu, rho_uv,
+    rho_vv)``, as component triples."""
+    d, d_u, d_v, d_uu, d_uv = D
+    rho, r_u, r_v, r_uu, r_uv, r_vv = radial
+    return SurfaceJet(
+        jets.scale(rho, d),
+        jets.axpy(r_u, d, jets.scale(rho, d_u)),
+        jets.axpy(r_v, d, jets.scale(rho, d_v)),
+        jets.axpy(r_uu, d, jets.axpy(2.0 * r_u, d_u, jets.scale(rho, d_uu))),
+        jets.axpy(r_uv, d, jets.axpy(r_u, d_v, jets.axpy(r_v, d_u, jets.scale(rho, d_uv)))),
+        jets.axpy(r_vv - rho, d, jets.scale(2.0 * r_v, d_v)),
+    )
+
+
 class Surface:
     """A smooth closed surface, star-shaped about the origin of its object frame O.
 
@@ -220,16 +236,23 @@ class Surface:
         """``f`` and its first and second derivatives at ``(u, v)`` of chart ``chart`` as
         component triples: floats with ``xp = math``, arrays with ``xp = numpy``."""
         D = self.charts[chart].direction_jet(u, v, xp)
-        d, d_u, d_v, d_uu, d_uv = D
-        rho, r_u, r_v, r_uu, r_uv, r_vv = self.radial_jet(D, xp)
-        return SurfaceJet(
-            jets.scale(rho, d),
-            jets.axpy(r_u, d, jets.scale(rho, d_u)),
-            jets.axpy(r_v, d, jets.scale(rho, d_v)),
-            jets.axpy(r_uu, d, jets.axpy(2.0 * r_u, d_u, jets.scale(rho, d_uu))),
-            jets.axpy(r_uv, d, jets.axpy(r_u, d_v, jets.axpy(r_v, d_u, jets.scale(rho, d_uv)))),
-            jets.axpy(r_vv - rho, d, jets.scale(2.0 * r_v, d_v)),
-        )
+        return _compose_jet(D, self.radial_jet(D, xp))
+
+    def surface_jet_in_charts(self, charts, u, v) -> SurfaceJet:
+        """:meth:`surface_jet` of points each in its own chart (``charts`` (n,) int, ``u, v``
+        (n,) arrays) in one evaluation: the direction jet is taken in chart coordinates and
+        rotated into O lane by lane, so mixed charts cost no more than one."""
+        if not hasattr(self, "_R_OC_all"):
+            self._R_OC_all = np.array([c.R_OC for c in self.charts])
+        R = self._R_OC_all[np.asarray(charts, dtype=int)]  # (n, 3, 3)
+        cu, su, cv, sv = np.cos(u), np.sin(u), np.cos(v), np.sin(v)
+        cvcu, cvsu = cv * cu, cv * su
+        zero = np.zeros_like(cu)
+        in_C = ((cvcu, cvsu, sv), (-cvsu, cvcu, zero), (-sv * cu, -sv * su, cv),
+                (-cvcu, -cvsu, zero), (sv * su, -sv * cu, zero))
+        D = tuple(tuple(R[:, i, 0] * c[0] + R[:, i, 1] * c[1] + R[:, i, 2] * c[2]
+                        for i in range(3)) for c in in_C)
+        return _compose_jet(D, self.radial_jet(D, np))
 
     @property
     def bounding_radius(self) -> float:

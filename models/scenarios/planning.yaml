@@ -19,3 +19,21 @@ paper_corridor:
   goal: {contact: [1.0, 0.0], rpy_deg: [0, 20, 90]}
   tolerance: {position: 0.01, angle_deg: 3.6}   # 1 % of 1 m and of a full turn
   planner: {time_limit: 30.0, seed: 0}
+
+# A gripper-sized reorientation: an ellipsoid turned a quarter turn inside one pad.
+# The workspace is a disk of 18 mm radius (a fingerpad of DxGrip-II); the ellipsoid (semi-axes
+# 30, 25 and 22 mm) starts upright at its centre and must end turned (roll-pitch-yaw 90, 0, 30
+# degrees) back at the centre.  Tilting it 90 degrees moves the contact a quarter meridian
+# (37 mm) along the object, wider than the pad, while the contact must end where it started:
+# only loops can do it.  The local-local planner fails (its quanta need ~10^4 moves); the
+# direct method plans it.
+#
+#   dxgrip plan --scenario pad_reorient --plot pad.png
+pad_reorient:
+  object: ellipsoid:0.030,0.025,0.022
+  obstacles:
+    workspace: {center: [0.0, 0.0], radius: 0.018}
+  start: {contact: [0.0, 0.0], rpy_deg: [0, 0, 0]}
+  goal: {contact: [0.0, 0.0], rpy_deg: [90, 0, 30]}
+  tolerance: {position: 0.001, angle_deg: 1.0}
+  planner: {method: direct, time_limit: 120.0, seed: 0}

@@ -1,0 +1,196 @@
+"""Direct rolling plans (``planner.method: direct``): short pieces solved for directly.
+
+1. The collision-free configuration path (RRTConnect, as for the local-local planner:
+   :func:`planners.rolling_planner._endpoints_and_waypoints`), cut into waypoints at most
+   ``inner radius`` metres and ``PIECE_STEP_RAD`` apart.  Each waypoint is a resting pose.
+2. Every piece, from one waypoint's rolling state to the next, is a plane path solved for by
+   least squares under the rolling constraint (:mod:`planners.optimization`): all pieces at
+   once, since given the waypoints they are independent.  A piece's initial guess is three
+   loops (figure-eights along the piece when it translates, circles about its contact when it
+   only turns) sized by the room: ``LOOP_FRACTION_WORKSPACE`` of the workspace radius, or
+   ``LOOP_FRACTION_INNER`` of the object's inner radius.  Loops are what turn and translate a
+   rolling object where a straight roll cannot (MATH.md section 4); the solver sizes and places
+   them.  Pieces not solved are tried again from jittered guesses (seeded), up to ``ROUNDS``.
+3. The pieces' paths are joined and the whole plane path rolled from the start pose with the
+   adaptive integrator of :mod:`drake_dxgrip.rolling`; every sampled pose is checked against
+   every obstacle and the final pose against the goal and its tolerances.  A plan that fails
+   either is never returned.
+
+Measured on the paper's corridor: 13.95 m of rolling (the local-local planner: 126 m) in about
+20 s; on ``pad_reorient`` (a 90 degree turn inside an 18 mm disk, where the local-local
+planner fails): 1.22 m in 7 s (``benchmarks/bench_planner.py``).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+__all__ = ["plan_direct"]
+from drake_dxgrip.planners.optimization import (
+    PathShape,
+    _choose_charts,
+    _PieceSet,
+    rolled_length,
+    solve_pieces,
+)
+from drake_dxgrip.planners.sampling import rotation_angle
+from pydrake.math import RigidTransform, RotationMatrix
+
+from drake_dxgrip.errors import GeometryError, PlanningError, RollingError
+from drake_dxgrip.rolling import (
+    poses_from_states,
+    resting_pose,
+    roll_from_state,
+    state_from_pose,
+)
+
+#: Largest orientation change of a piece, radians.
+PIECE_STEP_RAD = 0.2
+#: Loops per piece in the initial guess.
+LOOPS = 3
+#: Loop radius: this fraction of the workspace disk's radius, or of the object's inner radius.
+LOOP_FRACTION_WORKSPACE = 0.6
+LOOP_FRACTION_INNER = 0.4
+#: Clearance (in units of the inner radius) the solver keeps from every obstacle.
+MARGIN = 1e-3
+#: Rounds of jittered guesses for the pieces not solved.
+ROUNDS = 4
+#: Solver evaluations per round.
+MAX_EVALUATIONS = 80
+
+
+def _guess(surface, start, goal, shape, rho, rng, jitter):
+    """Control points (K, 2) and chunk states for one piece (see the module docstring)."""
+    K = shape.control_points
+    t = np.linspace(0.0, 1.0, K)
+    p0, p1 = start.x, goal.x
+    d = p1 - p0
+    length = float(np.linalg.norm(d))
+    if length > rho:  # figure-eights along the piece
+        e = d / length
+        n = np.array([-e[1], e[0]])
+        phase = 2.0 * np.pi * LOOPS * t
+        side = np.where(np.floor(LOOPS * t) % 2 == 0, 1.0, -1.0)
+        C = (p0 + np.outer(t, d) + np.outer(rho * np.sin(phase), e)
+             + np.outer(rho * side * (1.0 - np.cos(phase)), n))
+    else:  # circles about the contact
+        angle = 2.0 * np.pi * LOOPS * t + rng.uniform(0.0, 2.0 * np.pi)
+        C = p0 + np.outer(t, d) + rho * np.column_stack([np.cos(angle), np.sin(angle)])
+    C = C + rng.normal(size=C.shape) * jitter
+    C[0], C[-1] = p0, p1
+    rolled = roll_from_state(surface, start, shape.sampling_matrix() @ C, rtol=1e-6,
+                             atol=1e-8, check_resting=False)
+    states = [rolled.states[g * shape.segments] for g in range(1, shape.chunks)]
+    return C, _choose_charts(surface, states)
+
+
+def _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
+                  angle_tolerance):
+    """Roll ``path`` from ``start`` (adaptive, 1e-10) and check every sample and the end:
+    returns ``(X_final, position error m, angle error rad)`` or raises PlanningError."""
+    rolled = roll_from_state(surface, start, path, rtol=1e-10, atol=1e-12)
+    R, p = poses_from_states(surface, rolled.chart, rolled.u, rolled.x, rolled.psi)
+    for i in range(len(R)):
+        if not obstacles.is_free_Rp(R[i], p[i], rolled.x[i]):
+            X = RigidTransform(RotationMatrix(R[i]), p[i])
+            raise PlanningError(
+                "the direct plan, rolled from the start, leaves free space: " +
+                obstacles.describe_penetrations(
+                    f"its pose at {rolled.s[i]:.4g} m of rolling (contact "
+                    f"{np.round(rolled.x[i], 4).tolist()} m)",
+                    obstacles.penetrations(X, rolled.x[i])))
+    X_final = rolled.X_PO
+    c_final = state_from_pose(surface, X_final, resting_tolerance=1e-6).x
+    c_goal = state_from_pose(surface, X_goal, resting_tolerance=1e-6).x
+    pos_err = float(np.linalg.norm(c_final - c_goal))
+    ang_err = rotation_angle(X_final.rotation().matrix(), X_goal.rotation().matrix())
+    if pos_err > position_tolerance or ang_err > angle_tolerance:
+        raise PlanningError(
+            f"the direct plan, rolled from the start, ends {pos_err * 1e3:.3g} mm and "
+            f"{np.rad2deg(ang_err):.3g} deg from the goal, outside the tolerance "
+            f"({position_tolerance * 1e3:.3g} mm, {np.rad2deg(angle_tolerance):.3g} deg)")
+    return X_final, pos_err, ang_err
+
+
+def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance: float,
+                angle_tolerance: float, settings, progress=None):
+    """A :class:`~planners.rolling_planner.RollingPlan` made as the module docstring says
+    (``method`` ``"direct"``).  ``settings`` is the scenario's ``planner`` (its
+    ``time_limit`` and ``seed`` are used).  Raises :class:`PlanningError` naming the cause:
+    the checks of :func:`~planners.rolling_planner.plan_rolling` (tolerances, start and goal,
+    no collision-free path), pieces not solved in the time limit or the rounds (with their
+    waypoints), or a rolled plan that fails its check."""
+    from drake_dxgrip.planners.rolling_planner import RollingPlan, _endpoints_and_waypoints
+
+    t0 = time.perf_counter()
+    deadline = t0 + settings.time_limit
+    start, goal, X_start, X_goal, waypoints = _endpoints_and_waypoints(
+        surface, X_PO_start, X_PO_goal, obstacles, position_tolerance, angle_tolerance,
+        settings, (surface.inner_radius, PIECE_STEP_RAD), t0, progress)
+    states = [start] + [state_from_pose(surface, resting_pose(surface, p, R),
+                                        resting_tolerance=1e-6)
+                        for p, R in waypoints[1:-1]] + [goal]
+    states = [start] + _choose_charts(surface, states[1:])
+    n_pieces = len(states) - 1
+    ws = obstacles.workspace
+    rho = (LOOP_FRACTION_WORKSPACE * ws.radius if ws is not None and np.isfinite(ws.radius)
+           else LOOP_FRACTION_INNER * surface.inner_radius)
+    K = 4 * LOOPS + 4
+    shape = PathShape(control_points=K, chunks=K // 2, segments=3)
+    rng = np.random.default_rng(settings.seed)
+    solved, todo = {}, list(range(n_pieces))
+    for rnd in range(ROUNDS):
+        if time.perf_counter() > deadline:
+            break
+        if progress:
+            progress(n_pieces - len(todo), n_pieces,
+                     f"round {rnd + 1}: solving {len(todo)} of {n_pieces} pieces")
+        try:
+            guesses = [_guess(surface, states[i], states[i + 1], shape, rho, rng,
+                              0.01 * rho * rnd) for i in todo]
+        except (GeometryError, RollingError) as exc:
+            raise PlanningError(f"an initial guess could not be rolled: {exc}") from exc
+        charts = [[states[i].chart] + [s.chart for s in st] for i, (_, st) in zip(todo, guesses)]
+        pieces = _PieceSet(surface, obstacles, shape, [states[i] for i in todo],
+                           [states[i + 1] for i in todo], charts,
+                           margin=MARGIN * surface.inner_radius, scale=surface.inner_radius)
+        z0 = pieces.pack([C for C, _ in guesses],
+                         [[np.r_[s.u, s.psi] for s in st] for _, st in guesses])
+        try:
+            z, ok = solve_pieces(pieces, z0, max_evaluations=MAX_EVALUATIONS,
+                                 deadline=deadline)
+        except GeometryError as exc:
+            raise PlanningError(f"rolling a piece failed: {exc}") from exc
+        for i, V, good in zip(todo, pieces.vertices(z), ok):
+            if good:
+                solved[i] = V
+        todo = [i for i, good in zip(todo, ok) if not good]
+        if not todo:
+            break
+    if todo:
+        why = ("the time limit of "
+               f"{settings.time_limit:g} s" if time.perf_counter() > deadline else
+               f"{ROUNDS} rounds of guesses")
+        first = todo[0]
+        raise PlanningError(
+            f"the direct planner solved {n_pieces - len(todo)} of {n_pieces} pieces in {why}; "
+            f"not solved: pieces {todo[:10]} (the first from contact "
+            f"{np.round(states[first].x, 4).tolist()} m to "
+            f"{np.round(states[first + 1].x, 4).tolist()} m, turning "
+            f"{np.rad2deg(rotation_angle(waypoints[first][1], waypoints[first + 1][1])):.3g} "
+            "deg)")
+    path = np.vstack([start.x[None]] + [solved[i][1:] for i in range(n_pieces)])
+    if progress:
+        progress(n_pieces, n_pieces, f"{n_pieces} pieces, {rolled_length(path):.3g} m: "
+                                     "rolling the plan to check it")
+    X_final, pos_err, ang_err = _check_rolled(surface, obstacles, start, path, X_goal,
+                                              position_tolerance, angle_tolerance)
+    return RollingPlan(
+        surface=surface, start_pose=X_start, goal_pose=X_goal, plane_path=path,
+        predicted_final_pose=X_final, planning_time_s=time.perf_counter() - t0,
+        move_bound=len(path) - 1, waypoints=waypoints, position_error_m=pos_err,
+        angle_error_rad=ang_err, method="direct",
+    )
+

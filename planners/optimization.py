@@ -1,0 +1,358 @@
+"""Rolling plans solved directly: plane paths found by least squares under the rolling constraint.
+
+The local-local planner (:mod:`planners.local`) is complete and has its a-priori bound, but its
+loops are small quanta and its plans long (126 m for the paper's 1 m corridor).  Here a plan is
+a chain of *pieces*, each from one waypoint's resting state to the next (the waypoints of the
+collision-free configuration path): each piece's plane path is solved for directly, and all
+pieces at once, since given the waypoints they are independent.
+
+Decision variables (direct multiple shooting), per piece
+---------------------------------------------------------
+The plane path is a clamped cubic B-spline with ``K`` control points (the first and last are the
+piece's start and goal contacts, fixed), sampled uniformly in its parameter into a polyline of
+``chunks x segments`` segments: the polyline *is* the plan.  The rolling state ``(u, v, psi)``
+at the start of every chunk but the first is a variable too, in a chart fixed for the solve.
+
+Residuals, per piece: the *defects* (each chunk ends where the next starts, and the last at the
+goal state: with the fixed goal contact, the full pose), and the violations ``min(0, g)`` of the
+inequalities ``g >= 0``: the signed distance of every rolled sample (every integration step) to
+the walls, the ceiling and the boxes (:meth:`planners.obstacles.Obstacles.signed_distances_batch`)
+minus a margin, and every polyline vertex inside the workspace disk (the disk is convex, so the
+whole polyline is).  They are driven to zero by scipy's trust-region least squares
+(``least_squares(method="trf")``, sparse block-diagonal Jacobian), stopped as soon as every
+piece is feasible.
+
+Rolling and gradients: every chunk of every piece, and one perturbation of each variable it
+depends on (its start state, the control points whose basis touches it), is a lane of one
+fixed-step Runge--Kutta 4 integration (steps of at most ``MAX_STEP`` x the inner radius,
+aligned to the polyline's vertices where the input jumps; a chunk's lanes switch chart
+together): the forward differences are derivatives of one discrete map.  The solved path is
+then rolled with the adaptive integrator of :mod:`drake_dxgrip.rolling` and checked at every
+sample by the caller (:mod:`planners.direct`): the discrete model's error never reaches a
+returned plan.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import BSpline
+from scipy.optimize import least_squares
+from scipy.sparse import block_diag
+
+from drake_dxgrip.geometry.charts import SWITCH_ELEVATION
+from drake_dxgrip.geometry.surfaces import Surface
+from drake_dxgrip.rolling import _convert, _rates, change_chart, poses_from_states
+
+#: Finite-difference step of the control points (in units of the length scale) and of the chunk
+#: states (radians).
+FD_STEP = 1e-6
+
+#: Largest Runge--Kutta step along the plane path, as a fraction of the object's inner radius.
+MAX_STEP = 0.15
+
+#: A piece is solved when its defects are below this (radians) and no inequality is violated by
+#: more than FEASIBLE_VIOLATION (in units of the length scale).
+FEASIBLE_DEFECT = 1e-9
+FEASIBLE_VIOLATION = 1e-10
+
+
+def _wrap(a):
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class PathShape:
+    """The structure of the decision vector: ``control_points`` of the B-spline, ``chunks``
+    of ``segments`` polyline segments each, ``substeps`` Runge--Kutta steps per segment."""
+
+    control_points: int
+    chunks: int
+    segments: int
+    substeps: int = 1
+
+    @property
+    def vertices(self) -> int:
+        return self.chunks * self.segments + 1
+
+    def sampling_matrix(self) -> np.ndarray:
+        """(vertices, control_points): polyline vertex ``i`` is ``B[i] @ c``."""
+        K, k = self.control_points, 3
+        inner = np.linspace(0.0, 1.0, K - k + 1)
+        t = np.concatenate([np.zeros(k), inner, np.ones(k)])
+        s = np.linspace(0.0, 1.0, self.vertices)
+        B = BSpline.design_matrix(s, t, k).toarray()
+        B[-1] = 0.0
+        B[-1, -1] = 1.0
+        return B
+
+
+def rolled_length(path) -> float:
+    """Length of a polyline (n, 2), metres."""
+    path = np.asarray(path, dtype=float)
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+class _Lanes:
+    """Rolling of many polylines at once with fixed RK4 steps (see the module docstring)."""
+
+    def __init__(self, surface: Surface):
+        self.surface = surface
+        self.convert = _convert(surface)
+        self.axes = np.array([c.polar_axis_O for c in surface.charts])
+
+    def rates(self, chart_of_lane, y, d):
+        jet = self.surface.surface_jet_in_charts(chart_of_lane, y[:, 0], y[:, 1])
+        du, dv, dpsi = _rates(jet, y[:, 2], d[:, 0], d[:, 1], np)
+        return np.column_stack([du, dv, dpsi])
+
+    def roll(self, charts, y0, paths, group, substeps):
+        """Roll lanes ``y0`` (L, 3) along ``paths`` (L, n + 1, 2); lanes come in groups of
+        ``group`` sharing the chart ``charts`` (L // group,) of their first (nominal) lane;
+        segment ``i`` is taken in ``substeps[i]`` equal steps.
+        Returns the states ``Y`` (steps + 1, L, 3), the charts ``C`` (steps + 1, G) and the
+        contact points ``X`` (steps + 1, L, 2)."""
+        L, nv = paths.shape[0], paths.shape[1]
+        charts = np.array(charts, dtype=int)
+        y = np.array(y0, dtype=float)
+        nominal = np.arange(0, L, group)
+        Ys, Cs, Xs = [y.copy()], [charts.copy()], [paths[:, 0].copy()]
+        for i in range(nv - 1):
+            d = paths[:, i + 1] - paths[:, i]
+            n_sub = int(substeps[i])
+            h = 1.0 / n_sub
+            for k in range(n_sub):
+                lane_chart = np.repeat(charts, group)
+                k1 = self.rates(lane_chart, y, d)
+                k2 = self.rates(lane_chart, y + 0.5 * h * k1, d)
+                k3 = self.rates(lane_chart, y + 0.5 * h * k2, d)
+                k4 = self.rates(lane_chart, y + h * k3, d)
+                y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                far = np.flatnonzero(np.abs(y[nominal, 1]) > SWITCH_ELEVATION)
+                for g in far:
+                    c = int(charts[g])
+                    direction = self.surface.charts[c].direction(y[nominal[g], 0],
+                                                                 y[nominal[g], 1])
+                    target = int(np.argmin(np.abs(self.axes @ direction)))
+                    lanes = np.arange(g * group, (g + 1) * group)
+                    y[lanes] = self.convert(y[lanes], lanes, c, target)
+                    charts[g] = target
+                Ys.append(y.copy())
+                Cs.append(charts.copy())
+                Xs.append(paths[:, i] + ((k + 1) * h) * d)
+        return np.array(Ys), np.array(Cs), np.array(Xs)
+
+
+def _choose_charts(surface, states):
+    """The best chart at each state (the one where it is farthest from a pole)."""
+    out = []
+    for s in states:
+        p = surface.point(s.chart, s.u[0], s.u[1])
+        c = int(np.argmin([abs(np.dot(ch.polar_axis_O, p / np.linalg.norm(p)))
+                           for ch in surface.charts]))
+        out.append(change_chart(surface, s, c))
+    return out
+
+
+
+def _lane_layout(shape, B, n_ctrl):
+    """Per chunk, the variables its perturbed lanes move: its start state (none for the
+    first chunk) and the coordinates of the control points whose basis functions touch
+    its vertices (a cubic B-spline's support is local)."""
+    sh = shape
+    seg = sh.segments
+    cols = []
+    for g in range(sh.chunks):
+        rows = B[g * seg: (g + 1) * seg + 1, 1:-1]
+        cps = np.flatnonzero(np.abs(rows).max(axis=0) > 0)
+        state = [None] * 3 if g == 0 else list(n_ctrl + 3 * (g - 1) + np.arange(3))
+        cols.append(state + [int(2 * j + a) for j in cps for a in (0, 1)])
+    width = max(len(c) for c in cols)
+    return [c + [None] * (width - len(c)) for c in cols]
+
+
+
+class _PieceSet:
+    """Many independent pieces (each from a fixed start state to a fixed goal state, with its
+    own spline and chunk states) solved as one least-squares problem: every piece's chunks are
+    lanes of the same integration, and the Jacobian is block-diagonal (sparse)."""
+
+    def __init__(self, surface, obstacles, shape: PathShape, starts, goals, chunk_charts, *,
+                 margin, scale):
+        self.surface, self.obstacles, self.shape = surface, obstacles, shape
+        self.lanes = _Lanes(surface)
+        self.max_step = MAX_STEP * surface.inner_radius
+        self.B = shape.sampling_matrix()
+        self.starts, self.goals = list(starts), list(goals)
+        self.P = len(self.starts)
+        self.charts = np.array(chunk_charts, dtype=int).reshape(self.P, shape.chunks)
+        self.margin, self.scale = margin, scale
+        self.n_ctrl = 2 * (shape.control_points - 2)
+        self.n_piece = self.n_ctrl + 3 * (shape.chunks - 1)
+        self.layout = _lane_layout(shape, self.B, self.n_ctrl)
+        self._key = None
+        self.evaluations = 0
+
+    def control_points(self, zp, p):
+        mid = zp[: self.n_ctrl].reshape(-1, 2) * self.scale
+        return np.vstack([self.starts[p].x, mid, self.goals[p].x])
+
+    def vertices(self, z):
+        Z = z.reshape(self.P, self.n_piece)
+        return [self.B @ self.control_points(Z[p], p) for p in range(self.P)]
+
+    def pack(self, control_points, states):
+        """``control_points`` (P, K, 2), ``states`` (P, chunks - 1, 3)."""
+        return np.concatenate([np.concatenate([(np.asarray(C)[1:-1] / self.scale).ravel(),
+                                               np.asarray(S, float).ravel()])
+                               for C, S in zip(control_points, states)])
+
+    def evaluate(self, z):
+        key = z.tobytes()
+        if key == self._key:
+            return self._cache
+        sh, P = self.shape, self.P
+        G, seg = sh.chunks, sh.segments
+        layout = self.layout
+        m = 1 + len(layout[0])
+        Z = z.reshape(P, self.n_piece)
+        Vs = self.vertices(z)
+        y0, paths, refs, tgt = [], [], [], []
+        for p in range(P):
+            S = np.vstack([np.r_[self.starts[p].u, self.starts[p].psi][None],
+                           Z[p, self.n_ctrl:].reshape(-1, 3)])
+            V = Vs[p]
+            for g in range(G):
+                y = np.repeat(S[g][None], m, axis=0)
+                path = np.repeat(V[g * seg: (g + 1) * seg + 1][None], m, axis=0)
+                for lane, col in enumerate(layout[g], start=1):
+                    if col is None:
+                        continue
+                    if col >= self.n_ctrl:
+                        y[lane, (col - self.n_ctrl) % 3] += FD_STEP
+                    else:
+                        cp, axis = divmod(col, 2)
+                        path[lane, :, axis] += \
+                            self.B[g * seg: (g + 1) * seg + 1, cp + 1] * FD_STEP * self.scale
+                y0.append(y)
+                paths.append(path)
+            refs.append(np.vstack([S[1:], np.r_[self.goals[p].u, self.goals[p].psi][None]]))
+            tgt.append(np.r_[self.charts[p, 1:], self.goals[p].chart])
+        y0, paths = np.vstack(y0), np.concatenate(paths)
+        refs, tgt = np.concatenate(refs), np.concatenate(tgt)  # (P * G, 3), (P * G,)
+        # Steps of at most max_step, the same for every lane (the difference quotients are then
+        # derivatives of one discrete map).
+        seg_len = np.linalg.norm(np.diff(paths[::m], axis=1), axis=2).max(axis=0)
+        substeps = np.maximum(sh.substeps, np.ceil(seg_len / self.max_step)).astype(int)
+        Y, C, X = self.lanes.roll(self.charts.ravel(), y0, paths, m, substeps)
+        n_steps = Y.shape[0]
+        res = np.empty((P * G, m, 3))
+        for q in range(P * G):
+            lanes = np.arange(q * m, (q + 1) * m)
+            y = Y[-1][lanes]
+            if C[-1][q] != tgt[q]:
+                y = self.lanes.convert(y, lanes, int(C[-1][q]), int(tgt[q]))
+            res[q] = _wrap(y - refs[q])
+        lane_charts = np.repeat(C, m, axis=1)
+        R, pp = poses_from_states(self.surface, lane_charts.ravel(), Y[..., :2].reshape(-1, 2),
+                                  X.reshape(-1, 2), Y[..., 2].ravel())
+        _, sd = self.obstacles.signed_distances_batch(R, pp)
+        k = sd.shape[1]
+        sd = sd.reshape(n_steps, P, G, m, k) / self.scale - self.margin / self.scale
+        self._key, self.evaluations = key, self.evaluations + 1
+        self._cache = (res.reshape(P, G, m, 3), sd)
+        return self._cache
+
+    def _workspace(self, z):
+        """Per piece: (vertices,) values and (vertices, n_piece) Jacobian, or None."""
+        ws = self.obstacles.workspace
+        if ws is None:
+            return None
+        out = []
+        Bi = self.B[:, 1:-1]
+        for V in self.vertices(z):
+            D = V - np.asarray(ws.center)
+            J = np.zeros((len(V), self.n_piece))
+            J[:, 0: self.n_ctrl: 2] = -2.0 * D[:, :1] * Bi / self.scale
+            J[:, 1: self.n_ctrl: 2] = -2.0 * D[:, 1:] * Bi / self.scale
+            reach = ws.radius - self.margin  # the margin inside the disk's edge too
+            out.append(((reach**2 - (D * D).sum(1)) / self.scale**2, J))
+        return out
+
+    def piece_residuals(self, z):
+        """Per piece: (defects (3G,), inequality values (n,)) ."""
+        res, sd = self.evaluate(z)
+        ws = self._workspace(z)
+        out = []
+        for p in range(self.P):
+            ineq = sd[:, p, :, 0].ravel()
+            if ws is not None:
+                ineq = np.r_[ineq, ws[p][0]]
+            out.append((res[p, :, 0].ravel(), ineq))
+        return out
+
+    def residual(self, z):
+        return np.concatenate([np.r_[d, np.minimum(i, 0.0)] for d, i in self.piece_residuals(z)])
+
+    def jacobian(self, z):
+        res, sd = self.evaluate(z)
+        ws = self._workspace(z)
+        n_steps, _, G, m, k = sd.shape
+        blocks = []
+        for p, (_, ineq) in enumerate(self.piece_residuals(z)):
+            Jd = np.zeros((3 * G, self.n_piece))
+            d_res = (res[p, :, 1:] - res[p, :, :1]) / FD_STEP
+            dsd = (sd[:, p, :, 1:] - sd[:, p, :, :1]) / FD_STEP  # (steps, G, m - 1, k)
+            Ji = np.zeros((n_steps, G, k, self.n_piece))
+            for g in range(G):
+                for lane, col in enumerate(self.layout[g]):
+                    if col is None:
+                        continue
+                    Jd[3 * g: 3 * g + 3, col] += d_res[g, lane]
+                    Ji[:, g, :, col] = dsd[:, g, lane]
+                if g + 1 < G:
+                    Jd[3 * g: 3 * g + 3, self.n_ctrl + 3 * g + np.arange(3)] -= np.eye(3)
+            Ji = Ji.reshape(-1, self.n_piece)
+            if ws is not None:
+                Ji = np.vstack([Ji, ws[p][1]])
+            Ji = Ji * (ineq < 0)[:, None]
+            blocks.append(np.vstack([Jd, Ji]))
+        return block_diag(blocks, format="csr")
+
+    def piece_feasible(self, z):
+        return np.array([np.abs(d).max() < FEASIBLE_DEFECT
+                         and (i.min() if i.size else 0.0) > -FEASIBLE_VIOLATION
+                         for d, i in self.piece_residuals(z)])
+
+
+
+
+class _Solved(Exception):
+    pass
+
+
+def solve_pieces(pieces: _PieceSet, z0, *, max_evaluations: int = 80,
+                 deadline: float = math.inf):
+    """Drive every piece's residuals to zero (trust-region least squares on the whole set),
+    stopping as soon as all are feasible, after ``max_evaluations`` or at the ``deadline``
+    (``time.perf_counter()`` seconds).  Returns ``(z, feasible (P,) bool)``."""
+    best = {"z": np.array(z0, dtype=float)}
+
+    def residual(z):
+        r = pieces.residual(z)
+        best["z"] = z.copy()
+        if pieces.piece_feasible(z).all() or time.perf_counter() > deadline:
+            raise _Solved
+        return r
+
+    try:
+        sol = least_squares(residual, best["z"], jac=pieces.jacobian, method="trf",
+                            tr_solver="lsmr", max_nfev=max_evaluations, xtol=1e-12,
+                            ftol=1e-12, gtol=1e-12)
+        best["z"] = sol.x
+    except _Solved:
+        pass
+    return best["z"], pieces.piece_feasible(best["z"])
