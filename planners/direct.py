@@ -18,7 +18,7 @@
 
 Measured on the paper's corridor: 13.95 m of rolling (the local-local planner: 126 m) in about
 20 s; on ``pad_reorient`` (a 90 degree turn inside an 18 mm disk, where the local-local
-planner fails): 1.22 m in 7 s (``benchmarks/bench_planner.py``).
+planner fails): 1.27 m in 7 s (``benchmarks/bench_planner.py``).
 """
 
 from __future__ import annotations
