@@ -187,7 +187,9 @@ class PlannerSpec:
     # configuration path: complete, with an a-priori bound on its moves, but long plans) or
     # "direct" (the configuration path cut into short pieces, each piece's plane path solved
     # for directly by least squares under the rolling constraint, all pieces at once:
-    # drake_dxgrip.planners.direct; plans an order of magnitude shorter, in more time).
+    # drake_dxgrip.planners.direct).  Where loops are needed it is far shorter (the paper's
+    # corridor: 14 m against 126 m) in more time (20 s against 2 s); it has no shortening
+    # stage yet, so where a straight roll would do it keeps its initial guess's loops.
     method: str = "local_local"
 
     # Deprecated attribute name (the loader renames the YAML key).
