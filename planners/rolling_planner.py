@@ -291,8 +291,10 @@ def plan_rolling(
     ``settings`` is the budget: a scenario's ``planner`` (a
     :class:`~drake_dxgrip.planners.scenario.PlannerSpec`, the tuning at the
     :class:`PlannerSettings` defaults) or a :class:`PlannerSettings` (budget and tuning);
-    default ``PlannerSettings()``.  ``progress(done, total, message)`` is called as pieces are
-    planned.  Raises :class:`PlanningError` naming the cause and the numbers: start or goal in
+    default ``PlannerSettings()``.  With ``settings.method == "direct"`` the problem goes to
+    :func:`drake_dxgrip.planners.direct.plan_direct` instead (short pieces solved directly;
+    no a-priori bound).  ``progress(done, total, message)`` is called as pieces are planned.
+    Raises :class:`PlanningError` naming the cause and the numbers: start or goal in
     collision, an object that fits the corridor in no orientation, no collision-free path, a
     tolerance beyond the move budget, or the time limit.
     """
