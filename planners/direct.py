@@ -88,8 +88,11 @@ def _guess(surface, start, goal, shape, rho, rng, jitter):
 
 def _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
                   angle_tolerance):
-    """Roll ``path`` from ``start`` (adaptive, 1e-10) and check every sample and the end:
-    returns ``(X_final, position error m, angle error rad)`` or raises PlanningError."""
+    """Step 3 of the module docstring: roll ``path`` from ``start`` (adaptive, 1e-10) and
+    check every sample and the end (:func:`~planners.rolling_planner._pose_error`); returns
+    ``(X_final, position error m, angle error rad)`` or raises PlanningError."""
+    from drake_dxgrip.planners.rolling_planner import _pose_error
+
     rolled = roll_from_state(surface, start, path, rtol=1e-10, atol=1e-12)
     R, p = poses_from_states(surface, rolled.chart, rolled.u, rolled.x, rolled.psi)
     for i in range(len(R)):
@@ -102,10 +105,7 @@ def _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
                     f"{np.round(rolled.x[i], 4).tolist()} m)",
                     obstacles.penetrations(X, rolled.x[i])))
     X_final = rolled.X_PO
-    c_final = state_from_pose(surface, X_final, resting_tolerance=1e-6).x
-    c_goal = state_from_pose(surface, X_goal, resting_tolerance=1e-6).x
-    pos_err = float(np.linalg.norm(c_final - c_goal))
-    ang_err = rotation_angle(X_final.rotation().matrix(), X_goal.rotation().matrix())
+    pos_err, ang_err = _pose_error(surface, X_final, X_goal)
     if pos_err > position_tolerance or ang_err > angle_tolerance:
         raise PlanningError(
             f"the direct plan, rolled from the start, ends {pos_err * 1e3:.3g} mm and "

@@ -43,7 +43,7 @@ from scipy.interpolate import BSpline
 from scipy.optimize import least_squares
 from scipy.sparse import block_diag
 
-from drake_dxgrip.geometry.charts import SWITCH_ELEVATION
+from drake_dxgrip.geometry.charts import SWITCH_ELEVATION, best_chart
 from drake_dxgrip.geometry.surfaces import Surface
 from drake_dxgrip.rolling import _convert, _rates, change_chart, poses_from_states
 
@@ -148,14 +148,9 @@ class _Lanes:
 
 def _choose_charts(surface, states):
     """The best chart at each state (the one where it is farthest from a pole)."""
-    out = []
-    for s in states:
-        p = surface.point(s.chart, s.u[0], s.u[1])
-        c = int(np.argmin([abs(np.dot(ch.polar_axis_O, p / np.linalg.norm(p)))
-                           for ch in surface.charts]))
-        out.append(change_chart(surface, s, c))
-    return out
-
+    return [change_chart(surface, s, best_chart(surface.charts,
+                                                surface.point(s.chart, s.u[0], s.u[1])))
+            for s in states]
 
 
 def _lane_layout(shape, B, n_ctrl):
