@@ -1,6 +1,7 @@
 """The planning problems, timed, both methods, with OMPL's control-based planners as peers.
 
 Run:  python benchmarks/bench_planner.py [--repeats N] [--peer-budget S] [--problems A,B]
+          [--optimisation-time S] [--plot length_vs_time.png]
 
 Problem (paper_corridor, models/scenarios/planning.yaml): an ellipsoid with principal axes
 30, 30 and 20 cm in a corridor 55 cm wide and 25 cm high; start upright with its contact at the
@@ -15,7 +16,9 @@ Problem pad_reorient (same file): an ellipsoid with semi-axes 30, 25 and 22 mm t
 
 Rows: the project's planner, ``planner.method`` local-local and direct (median planning
 time over ``--repeats`` runs; the plane path is then rolled from the start pose to measure
-the real final error and check free space), and
+the real final error and check free space); for direct, the first feasible plan and the plan
+after ``--optimisation-time`` seconds of shortening (objective ``shortest``), with the rolled
+length against planning time printed (and drawn with ``--plot``); and
 OMPL's RRT, EST and KPIECE1 (``ompl.control``) with the rolling kinematics as their state
 propagator, the same validity checker and tolerance, and a time budget of ``--peer-budget``
 seconds (default 10 s, at least ten times the planner's time).
@@ -50,29 +53,60 @@ SCENARIO = ROOT / "models" / "scenarios" / "planning.yaml"
 TOLERANCES = {"1 %": (0.01, np.radians(3.6)), "0.1 %": (0.001, np.radians(0.36))}
 
 
-def ours(scenario, surface, obstacles, tol, repeats, method="local_local"):
-    times, plan = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        try:
-            plan = plan_rolling(surface, scenario.start_pose(surface),
-                                scenario.goal_pose(surface), obstacles,
-                                position_tolerance=tol[0], angle_tolerance=tol[1],
-                                settings=PlannerSettings(time_limit=120.0, method=method))
-        except PlanningError as exc:
-            return {"time_s": time.perf_counter() - t0, "solved": False, "failure": str(exc)}
-        times.append(plan.planning_time_s)
-    rolled = roll_on_plane(surface, plan.start_pose, plan.plane_path)
+def _measure(scenario, surface, obstacles, tol, start_pose, path):
+    """Roll ``path`` from ``start_pose`` (the default, tighter integration): the real final
+    error and whether every sample is in free space."""
+    rolled = roll_on_plane(surface, start_pose, path)
     contact = state_from_pose(surface, rolled.X_PO, resting_tolerance=1e-6).x
     e_p = float(np.linalg.norm(contact - np.asarray(scenario.goal.contact)))
     e_a = rotation_angle(rolled.X_PO.rotation().matrix(),
                          scenario.goal_pose(surface).rotation().matrix())
     free = all(obstacles.is_free_Rp(X.rotation().matrix(), X.translation(), xy)
                for X, xy in zip(rolled.poses(), rolled.x))
-    return {"time_s": statistics.median(times), "solved": e_p <= tol[0] and e_a <= tol[1]
-            and free, "position_error_m": e_p, "angle_error_rad": e_a, "moves": plan.moves,
-            "bound": plan.move_bound, "rolled_m": plan.rolling_length_m,
-            "lower_bound_m": plan.lower_bound_m, "free": free}
+    return {"solved": e_p <= tol[0] and e_a <= tol[1] and free, "position_error_m": e_p,
+            "angle_error_rad": e_a, "moves": len(path) - 1,
+            "rolled_m": float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()),
+            "free": free}
+
+
+def ours(scenario, surface, obstacles, tol, repeats, method="local_local",
+         optimisation_time=0.0):
+    """Rows of the project's planner: ``[(label, row)]`` (for ``direct`` with an
+    ``optimisation_time``, the first feasible plan and the shortened one) and the length
+    history of the last run."""
+    times, plan = [], None
+    objective = "shortest" if method == "direct" and optimisation_time > 0 else None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        try:
+            plan = plan_rolling(surface, scenario.start_pose(surface),
+                                scenario.goal_pose(surface), obstacles,
+                                position_tolerance=tol[0], angle_tolerance=tol[1],
+                                settings=PlannerSettings(
+                                    time_limit=120.0, method=method, objective=objective
+                                    or ("feasible" if method == "direct" else None),
+                                    optimisation_time_limit=optimisation_time))
+        except PlanningError as exc:
+            failure = {"time_s": time.perf_counter() - t0, "solved": False,
+                       "failure": str(exc)}
+            return [(f"dxgrip {method.replace('_', '-')}", failure)], []
+        times.append((plan.length_history[0][0] if plan.length_history else
+                      plan.planning_time_s, plan.planning_time_s))
+    final = _measure(scenario, surface, obstacles, tol, plan.start_pose, plan.plane_path)
+    final.update(time_s=statistics.median(t for _, t in times), bound=plan.move_bound,
+                 lower_bound_m=plan.lower_bound_m)
+    if method != "direct":
+        return [("dxgrip local-local", final)], plan.length_history
+    rows = []
+    if plan.initial_plane_path is not None:
+        first = _measure(scenario, surface, obstacles, tol, plan.start_pose,
+                         plan.initial_plane_path)
+        first.update(time_s=statistics.median(t for t, _ in times))
+        rows.append(("dxgrip direct, feasible", first))
+        rows.append((f"  + shortening {optimisation_time:g} s", final))
+    else:
+        rows.append(("dxgrip direct, feasible", final))
+    return rows, plan.length_history
 
 
 PROBLEMS = {  # scenario: (tolerances, xy bounds of the OMPL peers' state space)
@@ -84,9 +118,9 @@ PROBLEMS = {  # scenario: (tolerances, xy bounds of the OMPL peers' state space)
 
 def _row(name, planner, r, lower_bound):
     if "failure" in r:
-        return (f"{name:<10} {planner:<22} {r['time_s']:8.3f} {'False':>7}  failed: "
+        return (f"{name:<10} {planner:<24} {r['time_s']:8.3f} {'False':>7}  failed: "
                 f"{r['failure'][:70]}")
-    return (f"{name:<10} {planner:<22} {r['time_s']:8.3f} {str(r['solved']):>7} "
+    return (f"{name:<10} {planner:<24} {r['time_s']:8.3f} {str(r['solved']):>7} "
             f"{r['position_error_m'] * 1e3:11.3f} {np.degrees(r['angle_error_rad']):12.4f} "
             f"{r['moves']:7d} {r.get('bound', ''):>7} {r['rolled_m']:9.2f} {lower_bound:14.3f}")
 
@@ -97,7 +131,12 @@ def main():
     parser.add_argument("--peer-budget", type=float, default=10.0)
     parser.add_argument("--peers", default="RRT,EST,KPIECE1")
     parser.add_argument("--problems", default=",".join(PROBLEMS))
+    parser.add_argument("--optimisation-time", type=float, default=30.0,
+                        help="the direct method's shortening budget, seconds (0: none)")
+    parser.add_argument("--plot", type=Path, default=None,
+                        help="write the rolled length against planning time to this image")
     args = parser.parse_args()
+    histories = {}
     for problem in args.problems.split(","):
         tolerances, bounds = PROBLEMS[problem]
         scenario = load_scenario(SCENARIO, scenario_name=problem)
@@ -111,17 +150,21 @@ def main():
         lower_bound = rolling_lower_bound(surface, scenario.start_pose(surface),
                                           scenario.goal_pose(surface))
         print(f"\n{problem}: {surface!r}, {scenario.obstacles}, goal {scenario.goal}")
-        header = (f"{'tolerance':<10} {'planner':<22} {'time s':>8} {'solved':>7} "
+        header = (f"{'tolerance':<10} {'planner':<24} {'time s':>8} {'solved':>7} "
                   f"{'pos err mm':>11} {'ang err deg':>12} {'moves':>7} {'bound':>7} "
                   f"{'rolled m':>9} {'lower bound m':>14}")
         print(header)
         print("-" * len(header))
         for name, tol in tolerances.items():
             for method in ("local_local", "direct"):
-                r = ours(scenario, surface, obstacles, tol, args.repeats, method)
-                if method == "direct":
-                    r.pop("bound", None)
-                print(_row(name, f"dxgrip {method.replace('_', '-')}", r, lower_bound))
+                rows, history = ours(scenario, surface, obstacles, tol, args.repeats, method,
+                                     args.optimisation_time)
+                for label, r in rows:
+                    if method == "direct":
+                        r.pop("bound", None)
+                    print(_row(name, label, r, lower_bound))
+                if method == "direct" and len(history) > 1:
+                    histories[f"{problem}, {name}"] = (history, lower_bound)
             for peer in args.peers.split(","):
                 t0 = time.perf_counter()
                 out = solve_with_ompl_control(
@@ -129,10 +172,35 @@ def main():
                     planner=peer, time_budget=args.peer_budget, position_tolerance=tol[0],
                     angle_tolerance=tol[1], seed=0, is_valid=is_valid, xy_bounds=bounds)
                 wall = time.perf_counter() - t0
-                print(f"{name:<10} {'OMPL ' + peer:<22} {wall:8.3f} {str(out['solved']):>7} "
+                print(f"{name:<10} {'OMPL ' + peer:<24} {wall:8.3f} {str(out['solved']):>7} "
                       f"{out['position_error_m'] * 1e3:11.3f} "
                       f"{np.degrees(out['angle_error_rad']):12.4f} {out['controls']:7d} "
                       f"{'':>7} {out['plane_path_length_m']:9.2f} {lower_bound:14.3f}")
+    for key, (history, lower_bound) in histories.items():
+        print(f"\nrolled length against planning time, direct method, {key} (lower bound "
+              f"{lower_bound:.3f} m):")
+        picks = sorted({0, len(history) - 1} | {int(i) for i in np.linspace(
+            0, len(history) - 1, 8)})
+        print("  " + "  ".join(f"{history[i][0]:6.1f} s {history[i][1]:7.3f} m" for i in picks))
+    if args.plot is not None and histories:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, len(histories), figsize=(6 * len(histories), 4),
+                                 squeeze=False)
+        for ax, (key, (history, lower_bound)) in zip(axes[0], histories.items()):
+            t, m = np.array(history).T
+            ax.step(t, m, where="post", color="C0", label="direct: feasible, then shortened")
+            ax.plot(t[:1], m[:1], "ko", label="first feasible plan")
+            ax.axhline(lower_bound, color="C3", ls="--", label="lower bound")
+            ax.set(xlabel="planning time (s)", ylabel="rolled length (m)", title=key,
+                   ylim=(0, 1.1 * m[0]))
+            ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=120)
+        print(f"\nwrote {args.plot}")
     print("\nOMPL rows: moves = controls of the best (approximate) solution; time = the budget "
           "spent.  Direct rows have no a-priori bound.\n")
 

@@ -11,19 +11,38 @@
    ``LOOP_FRACTION_INNER`` of the object's inner radius.  Loops are what turn and translate a
    rolling object where a straight roll cannot (MATH.md section 4); the solver sizes and places
    them.  Pieces not solved are tried again from jittered guesses (seeded), up to ``ROUNDS``.
-3. The pieces' paths are joined and the whole plane path rolled from the start pose with the
-   adaptive integrator of :mod:`drake_dxgrip.rolling`; every sampled pose is checked against
-   every obstacle and the final pose against the goal and its tolerances.  A plan that fails
-   either is never returned.
+3. With the objective ``shortest`` (the default for this method; ``PlannerSpec.objective``),
+   the shortening stage (:func:`planners.optimization.shorten_pieces`) runs for up to
+   ``optimisation_time_limit`` seconds.  The solved pieces are joined into one piece from the
+   start to the goal, so the waypoints' states become free chunk states, and the length is
+   decreased by trust-region steps.  Each step is a convex QP: the length's second-order
+   model under the linearised defects and constraints.  A Newton projection then restores
+   exact feasibility, and a step is kept only if the path is feasible and shorter.  A stalled
+   stage is refitted with fewer control points per piece, which is how loops are removed.
+   ``RollingPlan.length_history`` records the length against planning time.
+4. The plane path is rolled from the start pose with the adaptive integrator of
+   :mod:`drake_dxgrip.rolling`.  Every sampled pose is checked against every obstacle and
+   the final pose against the goal and its tolerances.  A plan that fails either is never
+   returned.  If the shortened plan fails its check, the plan from before shortening is
+   checked and returned with a warning that says why.
 
-Measured on the paper's corridor: 13.95 m of rolling (the local-local planner: 126 m) in about
-20 s; on ``pad_reorient`` (a 90 degree turn inside an 18 mm disk, where the local-local
-planner fails): 1.27 m in 7 s (``benchmarks/bench_planner.py``).
+Measured (``benchmarks/bench_planner.py``, one run, this machine):
+
+- the paper's corridor: 13.6 m of rolling in 7 s, shortened to 11.3 m in 20 s (the
+  local-local planner: 126 m in 2 s);
+- ``pad_reorient`` (a 90 degree turn inside an 18 mm disk, where the local-local planner
+  fails): 1.27 m in 4.5 s, shortened to 0.80 m in 19 s;
+- a 5 cm sphere rolled straight 0.1 m: 0.60 m, shortened to 0.103 m (the straight roll,
+  0.1 m, is the shortest).
+
+The shortening is local.  It shrinks, moves and merges the loops of the first plan but does
+not change their number much: the corridor's 30 loops stay.
 """
 
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 
@@ -33,6 +52,7 @@ from drake_dxgrip.planners.optimization import (
     _choose_charts,
     _PieceSet,
     rolled_length,
+    shorten_pieces,
     solve_pieces,
 )
 from drake_dxgrip.planners.sampling import rotation_angle
@@ -84,6 +104,23 @@ def _guess(surface, start, goal, shape, rho, rng, jitter):
                              atol=1e-8, check_resting=False)
     states = [rolled.states[g * shape.segments] for g in range(1, shape.chunks)]
     return C, _choose_charts(surface, states)
+
+
+def _joined(surface, obstacles, shape, states, solved):
+    """The solved pieces as one piece (:meth:`PathShape.joined`) from the start to the goal:
+    the waypoints' states become chunk states, free to move.  Returns ``(pieces, z)``."""
+    n = len(solved)
+    C = np.vstack([solved[0][1]] + [solved[i][1][1:] for i in range(1, n)])
+    S, charts = [], []
+    for i in range(n):
+        if i:
+            S.append(np.r_[states[i].u, states[i].psi])
+        S.extend(solved[i][2])
+        charts.extend(solved[i][3])
+    pieces = _PieceSet(surface, obstacles, shape.joined(n), [states[0]], [states[-1]],
+                       [charts], margin=MARGIN * surface.inner_radius,
+                       scale=surface.inner_radius)
+    return pieces, pieces.pack([C], [S])
 
 
 def _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
@@ -163,9 +200,10 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
                                  deadline=deadline)
         except GeometryError as exc:
             raise PlanningError(f"rolling a piece failed: {exc}") from exc
-        for i, V, good in zip(todo, pieces.vertices(z), ok):
+        for i, V, (C, S), ch, good in zip(todo, pieces.vertices(z), pieces.unpack(z),
+                                          pieces.charts, ok):
             if good:
-                solved[i] = V
+                solved[i] = (V, C, S, ch)
         todo = [i for i, good in zip(todo, ok) if not good]
         if not todo:
             break
@@ -181,16 +219,45 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
             f"{np.round(states[first + 1].x, 4).tolist()} m, turning "
             f"{np.rad2deg(rotation_angle(waypoints[first][1], waypoints[first + 1][1])):.3g} "
             "deg)")
-    path = np.vstack([start.x[None]] + [solved[i][1:] for i in range(n_pieces)])
+    path = np.vstack([start.x[None]] + [solved[i][0][1:] for i in range(n_pieces)])
+    history = [(time.perf_counter() - t0, rolled_length(path))]
+    initial = None
+    if settings.effective_objective == "shortest" and settings.optimisation_time_limit > 0:
+        pieces, z = _joined(surface, obstacles, shape, states, solved)
+
+        def on_step(length):
+            history.append((time.perf_counter() - t0, length))
+            if progress:
+                progress(n_pieces, n_pieces, f"shortening: {length:.4g} m")
+
+        pieces, z = shorten_pieces(
+            pieces, z, on_step=on_step,
+            deadline=time.perf_counter() + settings.optimisation_time_limit)
+        shortened = pieces.vertices(z)[0]
+        try:
+            checked = _check_rolled(surface, obstacles, start, shortened, X_goal,
+                                    position_tolerance, angle_tolerance)
+            path, initial = shortened, path
+        except PlanningError as exc:
+            warnings.warn(f"the shortened plan ({rolled_length(shortened):.4g} m) failed its "
+                          f"check, {exc}; returning the plan before shortening "
+                          f"({rolled_length(path):.4g} m)", stacklevel=3)
+            history.append((time.perf_counter() - t0, rolled_length(path)))
+            checked = None
+    else:
+        checked = None
     if progress:
         progress(n_pieces, n_pieces, f"{n_pieces} pieces, {rolled_length(path):.3g} m: "
                                      "rolling the plan to check it")
-    X_final, pos_err, ang_err = _check_rolled(surface, obstacles, start, path, X_goal,
-                                              position_tolerance, angle_tolerance)
+    if checked is None:
+        checked = _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
+                                angle_tolerance)
+    X_final, pos_err, ang_err = checked
     return RollingPlan(
         surface=surface, start_pose=X_start, goal_pose=X_goal, plane_path=path,
         predicted_final_pose=X_final, planning_time_s=time.perf_counter() - t0,
         move_bound=len(path) - 1, waypoints=waypoints, position_error_m=pos_err,
-        angle_error_rad=ang_err, method="direct",
+        angle_error_rad=ang_err, method="direct", length_history=history,
+        initial_plane_path=initial,
     )
 

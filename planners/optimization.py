@@ -29,7 +29,22 @@ aligned to the polyline's vertices where the input jumps; a chunk's lanes switch
 together): the forward differences are derivatives of one discrete map.  The solved path is
 then rolled with the adaptive integrator of :mod:`drake_dxgrip.rolling` and checked at every
 sample by the caller (:mod:`planners.direct`): the discrete model's error never reaches a
-returned plan.
+returned plan.  (Steps of 0.3 x the inner radius: on the corridor and the pad the rolled plan
+ends 0.001--0.006 degrees from where the discrete model puts it.)
+
+Shortening (:func:`shorten_pieces`)
+-----------------------------------
+Given feasible pieces, the length is minimised under the same residuals, by a sequence of
+convex QPs (Clarabel through Drake's ``MathematicalProgram``): the length's exact gradient and
+Hessian (:meth:`_PieceSet.length_model`), plus damping, subject to the linearised defects
+(``= 0``) and the linearised inequalities that may become active in the trust region.  A
+Newton projection (the same QP with the step's squared norm as the objective) then restores
+exact feasibility; it converges quadratically.  A step is kept only if the result is feasible
+and shorter.  The Jacobians are the lanes' forward differences, as for the solve: one
+evaluation gives values and derivatives.  Measured, Clarabel's QP and the Jacobian's assembly
+take about a fifth of a step; the rest is the evaluations.  scipy's SLSQP from a feasible point
+diverged, SNOPT and IPOPT did not reach feasibility in minutes, and trust-constr shortened by
+only 3-10 % in two minutes (``wip/short-plans`` branch, FINDINGS.md).
 """
 
 from __future__ import annotations
@@ -41,7 +56,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import BSpline
 from scipy.optimize import least_squares
-from scipy.sparse import block_diag
+from scipy.sparse import block_diag, csr_array
 
 from drake_dxgrip.geometry.charts import SWITCH_ELEVATION, best_chart
 from drake_dxgrip.geometry.surfaces import Surface
@@ -52,7 +67,7 @@ from drake_dxgrip.rolling import _convert, _rates, change_chart, poses_from_stat
 FD_STEP = 1e-6
 
 #: Largest Runge--Kutta step along the plane path, as a fraction of the object's inner radius.
-MAX_STEP = 0.15
+MAX_STEP = 0.3
 
 #: A piece is solved when its defects are below this (radians) and no inequality is violated by
 #: more than FEASIBLE_VIOLATION (in units of the length scale).
@@ -73,20 +88,38 @@ class PathShape:
     chunks: int
     segments: int
     substeps: int = 1
+    #: Clamped splines joined end to end (continuous at the joints): ``control_points - 1``
+    #: and ``chunks`` are then split evenly among them.
+    pieces: int = 1
+
+    def __post_init__(self):
+        if (self.control_points - 1) % self.pieces or self.chunks % self.pieces:
+            raise ValueError(f"{self.control_points} control points and {self.chunks} chunks "
+                             f"cannot be split into {self.pieces} pieces")
 
     @property
     def vertices(self) -> int:
         return self.chunks * self.segments + 1
 
+    def joined(self, pieces: int) -> PathShape:
+        """``pieces`` of this (single-piece) shape joined end to end."""
+        return PathShape((self.control_points - 1) * pieces + 1, self.chunks * pieces,
+                         self.segments, self.substeps, pieces)
+
     def sampling_matrix(self) -> np.ndarray:
         """(vertices, control_points): polyline vertex ``i`` is ``B[i] @ c``."""
-        K, k = self.control_points, 3
+        P = self.pieces
+        K, k = (self.control_points - 1) // P + 1, 3
         inner = np.linspace(0.0, 1.0, K - k + 1)
         t = np.concatenate([np.zeros(k), inner, np.ones(k)])
-        s = np.linspace(0.0, 1.0, self.vertices)
-        B = BSpline.design_matrix(s, t, k).toarray()
-        B[-1] = 0.0
-        B[-1, -1] = 1.0
+        n = (self.chunks // P) * self.segments
+        s = np.linspace(0.0, 1.0, n + 1)
+        B1 = BSpline.design_matrix(s, t, k).toarray()
+        B1[-1] = 0.0
+        B1[-1, -1] = 1.0
+        B = np.zeros((self.vertices, self.control_points))
+        for p in range(P):  # a joint's vertex is both pieces' end control point
+            B[p * n: (p + 1) * n + 1, p * (K - 1): (p + 1) * (K - 1) + 1] = B1
         return B
 
 
@@ -103,6 +136,19 @@ class _Lanes:
         self.surface = surface
         self.convert = _convert(surface)
         self.axes = np.array([c.polar_axis_O for c in surface.charts])
+
+    def convert_groups(self, y, groups, from_charts, to_charts, group):
+        """``y`` with the lanes of every group ``groups[j]`` (``group`` lanes each) moved
+        from chart ``from_charts[j]`` to ``to_charts[j]``: one conversion per chart pair."""
+        y = np.array(y)
+        pairs = np.column_stack([from_charts, to_charts])
+        for a, b in np.unique(pairs, axis=0):
+            if a == b:
+                continue
+            sel = np.asarray(groups)[(pairs[:, 0] == a) & (pairs[:, 1] == b)]
+            lanes = (sel[:, None] * group + np.arange(group)).ravel()
+            y[lanes] = self.convert(y[lanes], lanes, int(a), int(b))
+        return y
 
     def rates(self, chart_of_lane, y, d):
         jet = self.surface.surface_jet_in_charts(chart_of_lane, y[:, 0], y[:, 1])
@@ -132,14 +178,14 @@ class _Lanes:
                 k4 = self.rates(lane_chart, y + h * k3, d)
                 y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
                 far = np.flatnonzero(np.abs(y[nominal, 1]) > SWITCH_ELEVATION)
-                for g in far:
-                    c = int(charts[g])
-                    direction = self.surface.charts[c].direction(y[nominal[g], 0],
-                                                                 y[nominal[g], 1])
-                    target = int(np.argmin(np.abs(self.axes @ direction)))
-                    lanes = np.arange(g * group, (g + 1) * group)
-                    y[lanes] = self.convert(y[lanes], lanes, c, target)
-                    charts[g] = target
+                if far.size:
+                    targets = np.empty(far.size, dtype=int)
+                    for j, g in enumerate(far):
+                        direction = self.surface.charts[int(charts[g])].direction(
+                            y[nominal[g], 0], y[nominal[g], 1])
+                        targets[j] = int(np.argmin(np.abs(self.axes @ direction)))
+                    y = self.convert_groups(y, far, charts[far], targets, group)
+                    charts[far] = targets
                 Ys.append(y.copy())
                 Cs.append(charts.copy())
                 Xs.append(paths[:, i] + ((k + 1) * h) * d)
@@ -244,13 +290,8 @@ class _PieceSet:
         substeps = np.maximum(sh.substeps, np.ceil(seg_len / self.max_step)).astype(int)
         Y, C, X = self.lanes.roll(self.charts.ravel(), y0, paths, m, substeps)
         n_steps = Y.shape[0]
-        res = np.empty((P * G, m, 3))
-        for q in range(P * G):
-            lanes = np.arange(q * m, (q + 1) * m)
-            y = Y[-1][lanes]
-            if C[-1][q] != tgt[q]:
-                y = self.lanes.convert(y, lanes, int(C[-1][q]), int(tgt[q]))
-            res[q] = _wrap(y - refs[q])
+        y_end = self.lanes.convert_groups(Y[-1], np.arange(P * G), C[-1], tgt, m)
+        res = _wrap(y_end.reshape(P * G, m, 3) - refs[:, None, :])
         lane_charts = np.repeat(C, m, axis=1)
         R, pp = poses_from_states(self.surface, lane_charts.ravel(), Y[..., :2].reshape(-1, 2),
                                   X.reshape(-1, 2), Y[..., 2].ravel())
@@ -293,11 +334,19 @@ class _PieceSet:
         return np.concatenate([np.r_[d, np.minimum(i, 0.0)] for d, i in self.piece_residuals(z)])
 
     def jacobian(self, z):
+        # block_diag stores a dense block's zeros: a sparse block per piece keeps only the
+        # entries that are there (most of an inequality block is masked out).
+        return block_diag([csr_array(np.vstack([Jd, Ji * (ineq < 0)[:, None]]))
+                           for (_, ineq), (Jd, Ji) in zip(self.piece_residuals(z),
+                                                          self.blocks(z))], format="csr")
+
+    def blocks(self, z):
+        """Per piece: the Jacobians (dense) of its defects and of all its inequalities."""
         res, sd = self.evaluate(z)
         ws = self._workspace(z)
         n_steps, _, G, m, k = sd.shape
         blocks = []
-        for p, (_, ineq) in enumerate(self.piece_residuals(z)):
+        for p in range(self.P):
             Jd = np.zeros((3 * G, self.n_piece))
             d_res = (res[p, :, 1:] - res[p, :, :1]) / FD_STEP
             dsd = (sd[:, p, :, 1:] - sd[:, p, :, :1]) / FD_STEP  # (steps, G, m - 1, k)
@@ -313,9 +362,57 @@ class _PieceSet:
             Ji = Ji.reshape(-1, self.n_piece)
             if ws is not None:
                 Ji = np.vstack([Ji, ws[p][1]])
-            Ji = Ji * (ineq < 0)[:, None]
-            blocks.append(np.vstack([Jd, Ji]))
-        return block_diag(blocks, format="csr")
+            blocks.append((Jd, Ji))
+        return blocks
+
+    def unpack(self, z):
+        """Per piece: its control points (K, 2) and chunk states (chunks - 1, 3)."""
+        Z = z.reshape(self.P, self.n_piece)
+        return [(self.control_points(Z[p], p), Z[p, self.n_ctrl:].reshape(-1, 3))
+                for p in range(self.P)]
+
+    def lengths(self, z):
+        """(P,): every piece's rolled length, metres."""
+        return np.array([rolled_length(V) for V in self.vertices(z)])
+
+    def length_model(self, z):
+        """Per piece: its length (metres), and the length's gradient and Hessian with respect
+        to the piece's variables (the Hessian of a segment's length ``|D|`` is
+        ``(I - e e^T) / |D|``, ``e = D / |D|``; positive semi-definite)."""
+        Dm = np.diff(self.B, axis=0)[:, 1:-1] * self.scale
+        out = []
+        for V in self.vertices(z):
+            D = np.diff(V, axis=0)
+            n = np.maximum(np.linalg.norm(D, axis=1), 1e-12 * self.scale)
+            e = D / n[:, None]
+            g = np.zeros(self.n_piece)
+            g[0: self.n_ctrl: 2] = Dm.T @ e[:, 0]
+            g[1: self.n_ctrl: 2] = Dm.T @ e[:, 1]
+            H = np.zeros((self.n_piece, self.n_piece))
+            for a in (0, 1):
+                for b in (0, 1):
+                    h = ((a == b) - e[:, a] * e[:, b]) / n
+                    H[a: self.n_ctrl: 2, b: self.n_ctrl: 2] = Dm.T @ (h[:, None] * Dm)
+            out.append((float(n.sum()), g, H))
+        return out
+
+    def rechart(self, z):
+        """Move every chunk state farther than ``SWITCH_ELEVATION`` from its chart's equator
+        to its best chart (in place: the charts are part of the problem); returns the new z."""
+        z = np.array(z, dtype=float)
+        Z = z.reshape(self.P, self.n_piece)
+        for p in range(self.P):
+            S = Z[p, self.n_ctrl:].reshape(-1, 3)
+            for g in np.flatnonzero(np.abs(S[:, 1]) > SWITCH_ELEVATION):
+                c = int(self.charts[p, g + 1])
+                target = best_chart(self.surface.charts,
+                                    self.surface.point(c, S[g, 0], S[g, 1]))
+                if target != c:
+                    S[g] = self.lanes.convert(S[g][None], None, c, target)[0]
+                    self.charts[p, g + 1] = target
+            Z[p, self.n_ctrl:] = S.ravel()
+        self._key = None
+        return Z.ravel()
 
     def piece_feasible(self, z):
         return np.array([np.abs(d).max() < FEASIBLE_DEFECT
@@ -351,3 +448,143 @@ def solve_pieces(pieces: _PieceSet, z0, *, max_evaluations: int = 80,
     except _Solved:
         pass
     return best["z"], pieces.piece_feasible(best["z"])
+
+
+#: The shortening stage's trust region (in the variables' units: the length scale for control
+#: points, radians for states): first, largest and smallest radius.
+TRUST_START, TRUST_MAX, TRUST_MIN = 0.05, 0.5, 1e-4
+#: Newton iterations the restoration of one shortening step may take.
+RESTORE_ITERATIONS = 6
+#: A shortening stage stalls when its last STALL_STEPS kept steps shortened the path by less
+#: than STALL_FRACTION of its length together.
+STALL_STEPS, STALL_FRACTION = 3, 0.01
+#: A stalled stage is refitted with COARSEN_BY fewer control points per piece, down to
+#: COARSEST_CONTROL_POINTS.
+COARSEN_BY, COARSEST_CONTROL_POINTS = 4, 8
+
+
+def _qp_step(pieces: _PieceSet, z, radius, *, shorten: bool):
+    """A step of the shortening stage, solved as a convex QP by Clarabel (through Drake's
+    MathematicalProgram) under the linearised defects (``= -defects``) and the linearised
+    inequalities that may become active inside the box ``|step| <= radius``.  With
+    ``shorten`` the objective is the length's second-order model (:meth:`_PieceSet.
+    length_model`) plus a little damping; without, the step's squared norm (a Gauss--Newton
+    restoration of feasibility: the nearest point of the linearised feasible set).  Returns
+    the step, or None if the QP has no solution."""
+    from pydrake.solvers import ClarabelSolver, MathematicalProgram
+
+    n = pieces.n_piece
+    prog = MathematicalProgram()
+    models = pieces.length_model(z) if shorten else [None] * pieces.P
+    steps = []
+    for (d, ineq), (Jd, Ji), model in zip(pieces.piece_residuals(z), pieces.blocks(z), models):
+        x = prog.NewContinuousVariables(n)
+        steps.append(x)
+        if shorten:
+            _, g, H = model
+            damping = 1e-2 * max(np.abs(np.diag(H)).max(), 1e-12) / radius
+            prog.AddQuadraticCost(H + damping * np.eye(n), g, x, is_convex=True)
+        else:
+            prog.AddQuadraticCost(np.eye(n), np.zeros(n), x, is_convex=True)
+        prog.AddLinearEqualityConstraint(Jd, -d, x)
+        near = ineq - np.abs(Ji).sum(axis=1) * radius < 0.0
+        if near.any():
+            prog.AddLinearConstraint(Ji[near], -ineq[near], np.full(near.sum(), np.inf), x)
+        prog.AddBoundingBoxConstraint(-radius, radius, x)
+    result = ClarabelSolver().Solve(prog)
+    if not result.is_success():
+        return None
+    return np.concatenate([result.GetSolution(x) for x in steps])
+
+
+def restore(pieces: _PieceSet, z, *, iterations: int = RESTORE_ITERATIONS,
+            deadline: float = math.inf):
+    """Newton projection of ``z`` onto the feasible set (:func:`_qp_step` without
+    ``shorten``), for pieces already near it; returns ``(z, every piece feasible)``."""
+    for _ in range(iterations):
+        if pieces.piece_feasible(z).all():
+            return z, True
+        if time.perf_counter() > deadline:
+            break
+        step = _qp_step(pieces, z, TRUST_MAX, shorten=False)
+        if step is None:
+            break
+        z = z + step
+    return z, bool(pieces.piece_feasible(z).all())
+
+
+def coarsen(pieces: _PieceSet, z, control_points: int):
+    """The same path with ``control_points`` per piece (fewer than now): the new spline is
+    the least-squares fit to the current polyline (its pieces' joints kept), the chunk states
+    are kept (the chunks do not move).  Returns ``(pieces, z)``, near feasible, not on it."""
+    sh = pieces.shape
+    new_shape = PathShape(control_points, sh.chunks // sh.pieces, sh.segments,
+                          sh.substeps).joined(sh.pieces)
+    B = new_shape.sampling_matrix()
+    n = (sh.chunks // sh.pieces) * sh.segments
+    out_C, out_S = [], []
+    for V, (_, S) in zip(pieces.vertices(z), pieces.unpack(z)):
+        fixed = np.arange(sh.pieces + 1) * (control_points - 1)
+        free = np.setdiff1d(np.arange(new_shape.control_points), fixed)
+        C = np.zeros((new_shape.control_points, 2))
+        C[fixed] = V[np.arange(sh.pieces + 1) * n]
+        C[free] = np.linalg.lstsq(B[:, free], V - B[:, fixed] @ C[fixed], rcond=None)[0]
+        out_C.append(C)
+        out_S.append(S)
+    new = _PieceSet(pieces.surface, pieces.obstacles, new_shape, pieces.starts, pieces.goals,
+                    pieces.charts, margin=pieces.margin, scale=pieces.scale)
+    return new, new.pack(out_C, out_S)
+
+
+def _shorten_stage(pieces: _PieceSet, z, deadline, on_step, best):
+    """Shortening steps on one shape until they stall (the last ``STALL_STEPS`` kept steps
+    shortened it by less than ``STALL_FRACTION`` together), the trust region collapses or
+    the deadline; ``on_step`` is called for every new best length (``best``)."""
+    length = pieces.lengths(z).sum()
+    radius, kept = TRUST_START, [length]
+    while time.perf_counter() < deadline and radius > TRUST_MIN:
+        step = _qp_step(pieces, z, radius, shorten=True)
+        if step is not None:
+            z_new, ok = restore(pieces, z + step, deadline=deadline)
+            new = pieces.lengths(z_new).sum()
+            if ok and new < length:
+                z, length = pieces.rechart(z_new), new
+                radius = min(2.0 * radius, TRUST_MAX)
+                kept.append(length)
+                if length < best and on_step:
+                    on_step(length)
+                best = min(best, length)
+                if (len(kept) > STALL_STEPS
+                        and kept[-1 - STALL_STEPS] - length < STALL_FRACTION * length):
+                    break
+                continue
+        radius *= 0.3
+    return z, length
+
+
+def shorten_pieces(pieces: _PieceSet, z, *, deadline: float, on_step=None,
+                   coarsest: int = COARSEST_CONTROL_POINTS):
+    """Shorten feasible pieces (every one feasible at ``z``) until the ``deadline``
+    (``time.perf_counter()`` seconds) or until nothing shortens them.
+
+    A stage takes steps of the length's QP model (:func:`_qp_step`), each followed by the
+    restoration of exact feasibility (:func:`restore`: defects below ``FEASIBLE_DEFECT``, no
+    violation); a step is kept only if the result is feasible and shorter; the trust region
+    grows on success and shrinks on failure.  When a stage stalls, the path is refitted with
+    ``COARSEN_BY`` fewer control points per piece (:func:`coarsen`: fewer loops can remain),
+    restored, and shortened again, down to ``coarsest`` per piece.  ``on_step(length)`` is
+    called for every new shortest length.  Returns the shortest feasible ``(pieces, z)``
+    (re-charted: its ``charts`` may differ from the input's)."""
+    best = (pieces, z, pieces.lengths(z).sum())
+    while time.perf_counter() < deadline:
+        z, length = _shorten_stage(pieces, z, deadline, on_step, best[2])
+        if length < best[2]:
+            best = (pieces, z, length)
+        per_piece = (pieces.shape.control_points - 1) // pieces.shape.pieces + 1
+        if per_piece - COARSEN_BY < coarsest or time.perf_counter() > deadline:
+            break
+        pieces, z = coarsen(*best[:2], per_piece - COARSEN_BY)
+        z, ok = restore(pieces, z, iterations=2 * RESTORE_ITERATIONS, deadline=deadline)
+        if not ok:
+            break
+    return best[0], best[1]

@@ -88,6 +88,12 @@ class RollingPlan:
     #: How it was made: "local_local" or "direct" (PlannerSpec.method).  A direct plan has no
     #: a-priori bound on its moves: its ``move_bound`` is its number of moves.
     method: str = "local_local"
+    #: The rolled length as the planner went: ``(seconds since the planner started, metres)``,
+    #: the first feasible plan's first; the shortening stage (objective "shortest") adds one
+    #: entry per kept step.
+    length_history: list = field(default_factory=list)
+    #: The first feasible plan's plane path when the shortening stage changed it, else None.
+    initial_plane_path: np.ndarray | None = None
 
     @property
     def moves(self) -> int:
@@ -138,6 +144,7 @@ class RollingPlan:
             "angle_error_deg": float(np.rad2deg(self.angle_error_rad)),
             "waypoints": len(self.waypoints),
             "method": self.method,
+            "length_history": [[float(t), float(m)] for t, m in self.length_history],
         }
 
 

@@ -78,6 +78,8 @@ RENAMED_KEYS = {"planner.time_limit_s": "planner.time_limit"}
 
 #: The planner's methods (PlannerSpec.method).
 PLANNER_METHODS = ("local_local", "direct")
+#: What a plan is optimised for (PlannerSpec.objective).
+PLANNER_OBJECTIVES = ("shortest", "feasible")
 
 
 # -- schema -----------------------------------------------------------------------------------
@@ -186,11 +188,29 @@ class PlannerSpec:
     # How the plan is made: "local_local" (the paper's local-local planner along the
     # configuration path: complete, with an a-priori bound on its moves, but long plans) or
     # "direct" (the configuration path cut into short pieces, each piece's plane path solved
-    # for directly by least squares under the rolling constraint, all pieces at once:
-    # drake_dxgrip.planners.direct).  Where loops are needed it is far shorter (the paper's
-    # corridor: 14 m against 126 m) in more time (20 s against 2 s); it has no shortening
-    # stage yet, so where a straight roll would do it keeps its initial guess's loops.
+    # for directly by least squares under the rolling constraint, all pieces at once, then
+    # shortened: drake_dxgrip.planners.direct).  It is far shorter (the paper's corridor:
+    # 11 m against 126 m) in more time (about 20 s against 2 s), and it plans in a pad-sized
+    # workspace where the local-local planner fails; it has no a-priori bound.
     method: str = "local_local"
+
+    # What the plan is optimised for once a feasible one is found: "shortest" (the least
+    # rolling: the shortening stage of drake_dxgrip.planners.direct, within
+    # optimisation_time_limit) or "feasible" (the first feasible plan, as found).  Default:
+    # "shortest" for method "direct"; "feasible" for "local_local", whose plans (chains of
+    # thousands of quantised loops) the shortening stage does not take ("shortest" with
+    # "local_local" is refused).
+    objective: str | None = None
+
+    # Wall-clock time the shortening stage may take after the feasible plan, seconds (>= 0).
+    optimisation_time_limit: float = 10.0
+
+    @property
+    def effective_objective(self) -> str:
+        """``objective``, or its default for the method."""
+        if self.objective is not None:
+            return self.objective
+        return "shortest" if self.method == "direct" else "feasible"
 
     # Deprecated attribute name (the loader renames the YAML key).
     time_limit_s = renamed_attribute("PlannerSpec", "time_limit_s", "time_limit")
@@ -473,6 +493,20 @@ def _validate(s: PlanningScenario) -> None:
         raise ScenarioError(
             f"scenario field 'planner.method' must be one of {list(PLANNER_METHODS)}, got "
             f"{s.planner.method!r}")
+    if s.planner.objective not in (None,) + PLANNER_OBJECTIVES:
+        raise ScenarioError(
+            f"scenario field 'planner.objective' must be one of {list(PLANNER_OBJECTIVES)}, "
+            f"got {s.planner.objective!r}")
+    if s.planner.objective == "shortest" and s.planner.method != "direct":
+        raise ScenarioError(
+            "scenario field 'planner.objective' is 'shortest' but 'planner.method' is "
+            f"{s.planner.method!r}: only method 'direct' has a shortening stage (use "
+            "method: direct, or objective: feasible)")
+    if not (_finite(s.planner.optimisation_time_limit)
+            and s.planner.optimisation_time_limit >= 0.0):
+        raise ScenarioError(
+            "scenario field 'planner.optimisation_time_limit' must be a number of seconds "
+            f">= 0, got {s.planner.optimisation_time_limit!r}")
     if s.planner.max_moves < 1:
         raise ScenarioError(
             "scenario field 'planner.max_moves' must be an integer >= 1, got "

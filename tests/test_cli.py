@@ -3,6 +3,7 @@
 and their errors."""
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -239,3 +240,25 @@ def test_explore_reports_a_lost_grasp_and_fits_the_samples_taken(tmp_path, dxgri
     assert mesh.is_watertight
     # The mesh is in the object's frame O: the ellipsoid's semi-axes within a millimetre.
     np.testing.assert_allclose(mesh.extents / 2, ELLIPSOID, atol=1e-3)
+
+
+def test_plan_direct_reports_the_shortening(tmp_path, dxgrip):
+    # A 5 cm sphere rolled straight 0.1 m turns 2 rad about y: the first direct plan has its
+    # guess's loops, the shortening stage brings it towards the straight roll.
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("object: sphere:0.05\n"
+                        "goal: {contact: [0.1, 0], rpy_deg: [180, 65.40844097, 180]}\n"
+                        "planner: {method: direct, optimisation_time_limit: 3}\n")
+    out = tmp_path / "plan.json"
+    rc, stdout, err = dxgrip("plan", scenario, "--json", "--quiet", "--out", out)
+    assert rc == 0, err
+    summary, data = json.loads(stdout), json.loads(out.read_text())
+    assert summary["method"] == data["method"] == "direct"
+    history = data["length_history"]
+    assert history[0] == [summary["first_feasible_time_s"], summary["first_feasible_length_m"]]
+    assert history[-1][1] == pytest.approx(summary["rolling_length_m"], rel=1e-12)
+    assert summary["lower_bound_m"] < summary["rolling_length_m"] < history[0][1]
+    rc, stdout, err = dxgrip("plan", scenario, "--quiet")
+    assert rc == 0, err
+    assert re.search(r"m of rolling \(lower bound 0\.100 m, shortened from \d\.\d+ m found in "
+                     r"[\d.]+ s\)", stdout), stdout

@@ -161,3 +161,124 @@ def test_piece_jacobian_is_the_derivative_of_the_residual():
     numeric = np.column_stack([(pieces.residual(z + h * e)[:rows] - r0) / h
                                for e in np.eye(len(z))])
     assert np.abs(J[:rows] - numeric).max() < 1e-4 * max(1.0, np.abs(numeric).max())
+
+
+# -- the shortening stage (objective "shortest") ------------------------------------------------
+
+
+def _straight_roll_scenario(extra=""):
+    # A sphere of 5 cm rolled 10 cm along x turns by 0.1 / 0.05 = 2 rad about y: the straight
+    # roll reaches this goal, and no plan is shorter than the 10 cm its contact must move.
+    rpy = np.degrees(RotationMatrix.MakeYRotation(2.0).ToRollPitchYaw().vector()).tolist()
+    return load_scenario(text=f"object: sphere:0.05\n"
+                              f"goal: {{contact: [0.1, 0], rpy_deg: {rpy}}}\n"
+                              f"planner: {{method: direct{extra}}}\n")
+
+
+@pytest.mark.slow
+def test_shortening_finds_the_straight_roll():
+    scenario = _straight_roll_scenario(", optimisation_time_limit: 10")
+    surface, obstacles, plan = _plan(scenario)
+    _check_by_rolling(scenario, surface, obstacles, plan)
+    assert plan.lower_bound_m == pytest.approx(0.1, abs=1e-9)
+    # Before shortening: the guess's loops (about 0.6 m); after: within 5 % of the straight roll.
+    first, last = plan.length_history[0][1], plan.length_history[-1][1]
+    assert first > 3.0 * plan.lower_bound_m
+    assert last == pytest.approx(plan.rolling_length_m, rel=1e-12)
+    assert plan.rolling_length_m <= 1.05 * plan.lower_bound_m
+    lengths = [m for _, m in plan.length_history]
+    assert all(b < a for a, b in zip(lengths, lengths[1:]))  # only shorter steps are kept
+    assert plan.initial_plane_path is not None
+    assert np.isclose(np.linalg.norm(np.diff(plan.initial_plane_path, axis=0), axis=1).sum(),
+                      first)
+
+
+def test_objective_feasible_returns_the_first_plan():
+    scenario = _straight_roll_scenario(", objective: feasible")
+    surface, obstacles, plan = _plan(scenario)
+    _check_by_rolling(scenario, surface, obstacles, plan)
+    assert len(plan.length_history) == 1 and plan.initial_plane_path is None
+    assert plan.rolling_length_m == pytest.approx(plan.length_history[0][1], rel=1e-12)
+    assert plan.rolling_length_m > 3.0 * plan.lower_bound_m  # the guess's three loops
+    assert plan.to_dict()["length_history"] == [list(map(float, plan.length_history[0]))]
+
+
+def test_a_shortened_plan_that_fails_its_check_falls_back_with_a_warning(monkeypatch):
+    from drake_dxgrip.planners import direct
+
+    real = direct.shorten_pieces
+
+    def broken(pieces, z, **kwargs):
+        # A real shortening run whose result is then pushed off the rolling constraint: the
+        # re-roll from the start misses the goal, and the check must catch it.
+        pieces, z = real(pieces, z, **kwargs)
+        return pieces, z + 0.05 * np.r_[np.ones(pieces.n_ctrl),
+                                        np.zeros(len(z) - pieces.n_ctrl)]
+
+    monkeypatch.setattr(direct, "shorten_pieces", broken)
+    scenario = _straight_roll_scenario(", optimisation_time_limit: 1")
+    with pytest.warns(UserWarning, match=r"the shortened plan .* failed its check, the direct "
+                                         r"plan, rolled from the start, ends .* from the goal"):
+        surface, obstacles, plan = _plan(scenario)
+    _check_by_rolling(scenario, surface, obstacles, plan)
+    assert plan.initial_plane_path is None
+    assert plan.rolling_length_m == pytest.approx(plan.length_history[0][1], rel=1e-12)
+
+
+def _one_piece(seed=0):
+    from drake_dxgrip.planners import direct, optimization
+    from drake_dxgrip.planners.obstacles import Obstacles
+
+    from drake_dxgrip.geometry import Ellipsoid
+    from drake_dxgrip.rolling import resting_pose
+
+    surface = Ellipsoid(0.15, 0.15, 0.10)
+    obstacles = Obstacles(surface, corridor=(0.55, 0.25))
+    a = state_from_pose(surface, resting_pose(surface, [0.0, 0.0], np.eye(3)))
+    b = state_from_pose(surface, resting_pose(
+        surface, [0.1, 0.0], RotationMatrix.MakeZRotation(0.15).matrix()))
+    shape = optimization.PathShape(control_points=16, chunks=8, segments=3)  # as direct's
+    C, states = direct._guess(surface, a, b, shape, 0.04, np.random.default_rng(seed), 0.0)
+    pieces = optimization._PieceSet(surface, obstacles, shape, [a], [b],
+                                    [[a.chart] + [s.chart for s in states]], margin=0.0,
+                                    scale=surface.inner_radius)
+    return pieces, pieces.pack([C], [[np.r_[s.u, s.psi] for s in states]])
+
+
+def test_length_model_is_the_lengths_derivatives():
+    pieces, z = _one_piece()
+    (length, g, H), = pieces.length_model(z)
+    assert length == pytest.approx(pieces.lengths(z)[0], rel=1e-12)
+    h = 1e-6
+    E = np.eye(len(z))
+    numeric_g = np.array([(pieces.lengths(z + h * e)[0] - pieces.lengths(z - h * e)[0]) / (2 * h)
+                          for e in E])
+    assert np.abs(g - numeric_g).max() < 1e-6 * np.abs(numeric_g).max()
+    numeric_H = np.column_stack([(pieces.length_model(z + h * e)[0][1]
+                                  - pieces.length_model(z - h * e)[0][1]) / (2 * h) for e in E])
+    assert np.abs(H - numeric_H).max() < 1e-4 * np.abs(numeric_H).max()
+    assert np.linalg.eigvalsh(H).min() > -1e-9 * np.abs(H).max()  # convex: the QP is
+
+
+def test_restoration_converges_quadratically_to_the_feasible_set():
+    from drake_dxgrip.planners import optimization
+
+    pieces, z = _one_piece()
+    z, ok = optimization.solve_pieces(pieces, z)
+    assert ok.all()
+    rng = np.random.default_rng(4)
+    moved = z + 1e-3 * rng.normal(size=z.shape)
+    defects = []
+    for _ in range(4):
+        d, _ = pieces.piece_residuals(moved)[0]
+        defects.append(np.abs(d).max())
+        moved = moved + optimization._qp_step(pieces, moved, optimization.TRUST_MAX,
+                                              shorten=False)
+    assert defects[0] > 1e-4
+    # Each Newton step at least squares the defect (up to a constant) until it is below the
+    # feasibility threshold, where the finite-difference Jacobian's round-off takes over.
+    for a, b in zip(defects, defects[1:]):
+        assert b < max(10.0 * a * a, optimization.FEASIBLE_DEFECT)
+    assert defects[-1] < optimization.FEASIBLE_DEFECT
+    restored, ok = optimization.restore(pieces, z + 1e-3 * rng.normal(size=z.shape))
+    assert ok and pieces.piece_feasible(restored).all()

@@ -255,6 +255,13 @@ MALFORMED = [
      r"name 'planner.time_limit_s'"),
     ("planner: {max_moves: 0}", r"'planner.max_moves' must be an integer >= 1, got 0"),
     ("planner: {seed: -1}", r"'planner.seed' must be an integer >= 0"),
+    ("planner: {method: direct, objective: quickest}",
+     r"'planner.objective' must be one of \['shortest', 'feasible'\], got 'quickest'"),
+    ("planner: {objective: shortest}",
+     r"'planner.objective' is 'shortest' but 'planner.method' is 'local_local': only method "
+     r"'direct' has a shortening stage"),
+    ("planner: {method: direct, optimisation_time_limit: -1}",
+     r"'planner.optimisation_time_limit' must be a number of seconds >= 0, got -1"),
 ]
 
 

@@ -36,4 +36,4 @@ pad_reorient:
   start: {contact: [0.0, 0.0], rpy_deg: [0, 0, 0]}
   goal: {contact: [0.0, 0.0], rpy_deg: [90, 0, 30]}
   tolerance: {position: 0.001, angle_deg: 1.0}
-  planner: {method: direct, time_limit: 120.0, seed: 0}
+  planner: {method: direct, time_limit: 120.0, seed: 0, optimisation_time_limit: 20.0}
