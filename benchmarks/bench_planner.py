@@ -1,7 +1,7 @@
 """The planning problems, timed, both methods, with OMPL's control-based planners as peers.
 
 Run:  python benchmarks/bench_planner.py [--repeats N] [--peer-budget S] [--problems A,B]
-          [--optimisation-time S] [--plot length_vs_time.png]
+          [--optimisation-time S] [--plot length_vs_time.png] [--pad-goals N]
 
 Problem (paper_corridor, models/scenarios/planning.yaml): an ellipsoid with principal axes
 30, 30 and 20 cm in a corridor 55 cm wide and 25 cm high; start upright with its contact at the
@@ -18,7 +18,8 @@ Rows: the project's planner, ``planner.method`` local-local and direct (median p
 time over ``--repeats`` runs; the plane path is then rolled from the start pose to measure
 the real final error and check free space); for direct, the first feasible plan and the plan
 after ``--optimisation-time`` seconds of shortening (objective ``shortest``), with the rolled
-length against planning time printed (and drawn with ``--plot``); and
+length against planning time printed (and drawn with ``--plot``); a generalisation table,
+``pad_reorient`` with ``--pad-goals`` random goals (seeded; medians and worst cases); and
 OMPL's RRT, EST and KPIECE1 (``ompl.control``) with the rolling kinematics as their state
 propagator, the same validity checker and tolerance, and a time budget of ``--peer-budget``
 seconds (default 10 s, at least ten times the planner's time).
@@ -125,6 +126,59 @@ def _row(name, planner, r, lower_bound):
             f"{r['moves']:7d} {r.get('bound', ''):>7} {r['rolled_m']:9.2f} {lower_bound:14.3f}")
 
 
+def random_pad_goals(count, seed=0, smallest_turn_deg=60.0):
+    """``count`` goal orientations (roll-pitch-yaw, degrees) for ``pad_reorient``, drawn
+    uniformly (seeded) among turns of at least ``smallest_turn_deg``."""
+    from pydrake.math import RotationMatrix
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    goals = []
+    while len(goals) < count:
+        R = Rotation.random(random_state=rng).as_matrix()
+        if rotation_angle(np.eye(3), R) >= np.radians(smallest_turn_deg):
+            goals.append(np.degrees(RotationMatrix(R).ToRollPitchYaw().vector()).round(3))
+    return goals
+
+
+def pad_goal_sweep(count, optimisation_time):
+    """``pad_reorient`` with random goals (:func:`random_pad_goals`): per goal the first
+    feasible plan and the shortened one, then medians and worst cases."""
+    tol = (0.001, np.radians(1.0))
+    print(f"\npad_reorient with {count} random goals (turns >= 60 deg, seed 0), direct method, "
+          f"{optimisation_time:g} s of shortening:")
+    header = (f"{'goal rpy deg':<26} {'turn deg':>8} {'feasible s':>10} {'m':>7} "
+              f"{'shortened s':>11} {'m':>7} {'solved':>7}")
+    print(header)
+    print("-" * len(header))
+    rows = []
+    for rpy in random_pad_goals(count):
+        scenario = load_scenario(SCENARIO, scenario_name="pad_reorient", text=(
+            f"goal: {{contact: [0, 0], rpy_deg: {rpy.tolist()}}}"))
+        surface = scenario.make_surface()
+        obstacles = scenario.make_obstacles(surface)
+        turn = np.degrees(rotation_angle(np.eye(3),
+                                         scenario.goal_pose(surface).rotation().matrix()))
+        found, history = ours(scenario, surface, obstacles, tol, 1, "direct", optimisation_time)
+        if "failure" in found[0][1]:
+            print(f"{str(rpy.tolist()):<26} {turn:8.1f}  failed after {found[0][1]['time_s']:.1f}"
+                  f" s: {found[0][1]['failure'][:80]}")
+            rows.append(None)
+            continue
+        first, last = found[0][1], found[-1][1]
+        rows.append((first["time_s"], first["rolled_m"], last["time_s"], last["rolled_m"]))
+        print(f"{str(rpy.tolist()):<26} {turn:8.1f} {first['time_s']:10.2f} "
+              f"{first['rolled_m']:7.3f} {last['time_s']:11.2f} {last['rolled_m']:7.3f} "
+              f"{str(first['solved'] and last['solved']):>7}")
+    done = np.array([r for r in rows if r is not None])
+    if len(done):
+        med, worst = np.median(done, axis=0), done.max(axis=0)
+        print(f"{'median':<26} {'':>8} {med[0]:10.2f} {med[1]:7.3f} {med[2]:11.2f} {med[3]:7.3f}")
+        print(f"{'worst':<26} {'':>8} {worst[0]:10.2f} {worst[1]:7.3f} {worst[2]:11.2f} "
+              f"{worst[3]:7.3f}")
+    print(f"planned {len(done)} of {len(rows)} goals")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
@@ -135,6 +189,8 @@ def main():
                         help="the direct method's shortening budget, seconds (0: none)")
     parser.add_argument("--plot", type=Path, default=None,
                         help="write the rolled length against planning time to this image")
+    parser.add_argument("--pad-goals", type=int, default=6,
+                        help="random pad_reorient goals of the generalisation table (0: none)")
     args = parser.parse_args()
     histories = {}
     for problem in args.problems.split(","):
@@ -176,6 +232,8 @@ def main():
                       f"{out['position_error_m'] * 1e3:11.3f} "
                       f"{np.degrees(out['angle_error_rad']):12.4f} {out['controls']:7d} "
                       f"{'':>7} {out['plane_path_length_m']:9.2f} {lower_bound:14.3f}")
+    if args.pad_goals:
+        pad_goal_sweep(args.pad_goals, args.optimisation_time)
     for key, (history, lower_bound) in histories.items():
         print(f"\nrolled length against planning time, direct method, {key} (lower bound "
               f"{lower_bound:.3f} m):")

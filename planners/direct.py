@@ -77,8 +77,8 @@ LOOP_FRACTION_INNER = 0.4
 MARGIN = 1e-3
 #: Rounds of jittered guesses for the pieces not solved.
 ROUNDS = 4
-#: Solver evaluations per round.
-MAX_EVALUATIONS = 80
+#: Solver evaluations per round (80 were too few for some goals: see bench_planner --pad-goals).
+MAX_EVALUATIONS = 200
 
 
 def _guess(surface, start, goal, shape, rho, rng, jitter):
