@@ -177,7 +177,7 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
     K = 4 * LOOPS + 4
     shape = PathShape(control_points=K, chunks=K // 2, segments=3)
     rng = np.random.default_rng(settings.seed)
-    solved, todo = {}, list(range(n_pieces))
+    solved, todo, blocking = {}, list(range(n_pieces)), {}
     for rnd in range(ROUNDS):
         if time.perf_counter() > deadline:
             break
@@ -204,13 +204,15 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
                                           pieces.charts, ok):
             if good:
                 solved[i] = (V, C, S, ch)
+        blocking = {i: pieces.blocking(z, j) for j, (i, good) in enumerate(zip(todo, ok))
+                    if not good}
         todo = [i for i, good in zip(todo, ok) if not good]
         if not todo:
             break
     if todo:
         why = ("the time limit of "
                f"{settings.time_limit:g} s" if time.perf_counter() > deadline else
-               f"{ROUNDS} rounds of guesses")
+               f"{ROUNDS} round{'s' if ROUNDS != 1 else ''} of guesses")
         first = todo[0]
         raise PlanningError(
             f"the direct planner solved {n_pieces - len(todo)} of {n_pieces} pieces in {why}; "
@@ -218,7 +220,8 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
             f"{np.round(states[first].x, 4).tolist()} m to "
             f"{np.round(states[first + 1].x, 4).tolist()} m, turning "
             f"{np.rad2deg(rotation_angle(waypoints[first][1], waypoints[first + 1][1])):.3g} "
-            "deg)")
+            f"deg; blocking it after the last round: "
+            f"{blocking.get(first, 'not tried, no time left')})")
     path = np.vstack([start.x[None]] + [solved[i][0][1:] for i in range(n_pieces)])
     history = [(time.perf_counter() - t0, rolled_length(path))]
     initial = None

@@ -295,7 +295,7 @@ class _PieceSet:
         lane_charts = np.repeat(C, m, axis=1)
         R, pp = poses_from_states(self.surface, lane_charts.ravel(), Y[..., :2].reshape(-1, 2),
                                   X.reshape(-1, 2), Y[..., 2].ravel())
-        _, sd = self.obstacles.signed_distances_batch(R, pp)
+        self.constraint_names, sd = self.obstacles.signed_distances_batch(R, pp)
         k = sd.shape[1]
         sd = sd.reshape(n_steps, P, G, m, k) / self.scale - self.margin / self.scale
         self._key, self.evaluations = key, self.evaluations + 1
@@ -413,6 +413,37 @@ class _PieceSet:
             Z[p, self.n_ctrl:] = S.ravel()
         self._key = None
         return Z.ravel()
+
+    def blocking(self, z, p) -> str:
+        """What keeps piece ``p`` from being feasible at ``z``, in words and numbers: its
+        largest defect (the rolled chunk's end against the next chunk's state, or the goal's)
+        and its deepest violated constraint (an obstacle, or the workspace disk)."""
+        res, sd = self.evaluate(z)
+        d = np.abs(res[p, :, 0])  # (G, 3)
+        g, axis = np.unravel_index(int(np.argmax(d)), d.shape)
+        G = self.shape.chunks
+        where = "the goal state" if g == G - 1 else f"the start of chunk {g + 2}"
+        text = (f"defect {d[g, axis]:.3g} rad in {('u', 'v', 'psi')[axis]} between the end "
+                f"of chunk {g + 1} of {G} and {where}")
+        nominal = sd[:, p, :, 0, :] * self.scale + self.margin  # metres, (steps, G, k)
+        worst = []
+        if nominal.size:
+            k = int(np.argmin(nominal.min(axis=(0, 1))))
+            worst.append((float(nominal[..., k].min()) - self.margin,
+                          f"{self.constraint_names[k]}"))
+        ws = self._workspace(z)
+        if ws is not None:
+            V = self.vertices(z)[p]
+            reach = np.linalg.norm(V - np.asarray(self.obstacles.workspace.center), axis=1)
+            worst.append((self.obstacles.workspace.radius - float(reach.max()),
+                          f"the workspace disk (radius {self.obstacles.workspace.radius:.4g} m)"))
+        violated = [(gap, name) for gap, name in worst if gap < 0.0]
+        if violated:
+            gap, name = min(violated)
+            text += f"; deepest violation: {name}, by {-gap * 1e3:.3g} mm"
+        else:
+            text += "; no obstacle or workspace violation"
+        return text
 
     def piece_feasible(self, z):
         return np.array([np.abs(d).max() < FEASIBLE_DEFECT

@@ -2,6 +2,8 @@
 checked against the obstacles at every sample, on the gripper's small workspace (where the
 local-local planner fails) for several goals, and on the paper's corridor."""
 
+import re
+
 import numpy as np
 import pytest
 from drake_dxgrip.planners.rolling_planner import plan_rolling
@@ -225,7 +227,7 @@ def test_a_shortened_plan_that_fails_its_check_falls_back_with_a_warning(monkeyp
     assert plan.rolling_length_m == pytest.approx(plan.length_history[0][1], rel=1e-12)
 
 
-def _one_piece(seed=0):
+def _one_piece(seed=0, height=0.25):
     from drake_dxgrip.planners import direct, optimization
     from drake_dxgrip.planners.obstacles import Obstacles
 
@@ -233,7 +235,7 @@ def _one_piece(seed=0):
     from drake_dxgrip.rolling import resting_pose
 
     surface = Ellipsoid(0.15, 0.15, 0.10)
-    obstacles = Obstacles(surface, corridor=(0.55, 0.25))
+    obstacles = Obstacles(surface, corridor=(0.55, height))
     a = state_from_pose(surface, resting_pose(surface, [0.0, 0.0], np.eye(3)))
     b = state_from_pose(surface, resting_pose(
         surface, [0.1, 0.0], RotationMatrix.MakeZRotation(0.15).matrix()))
@@ -282,3 +284,42 @@ def test_restoration_converges_quadratically_to_the_feasible_set():
     assert defects[-1] < optimization.FEASIBLE_DEFECT
     restored, ok = optimization.restore(pieces, z + 1e-3 * rng.normal(size=z.shape))
     assert ok and pieces.piece_feasible(restored).all()
+
+
+def test_an_unsolved_piece_is_described_by_what_blocks_it():
+    # The initial guess of a piece under a ceiling 5 mm above the resting ellipsoid (20 cm
+    # tall): its loops tilt it through the ceiling, and it does not end at the goal.  Both
+    # numbers are measured again by rolling the guess's polyline with the adaptive integrator.
+    from drake_dxgrip.geometry.rotations import wrap_angle
+    from drake_dxgrip.rolling import change_chart, poses_from_states, roll_from_state
+
+    pieces, z = _one_piece(height=0.205)
+    text = pieces.blocking(z, 0)
+    m = re.fullmatch(r"defect ([\d.e-]+) rad in (u|v|psi) between the end of chunk 8 of 8 and "
+                     r"the goal state; deepest violation: ceiling, by ([\d.]+) mm", text)
+    assert m, text
+    a, b = pieces.starts[0], pieces.goals[0]
+    rolled = roll_from_state(pieces.surface, a, pieces.vertices(z)[0], rtol=1e-10, atol=1e-12)
+    end = change_chart(pieces.surface, rolled.final_state, b.chart)
+    defect = max(abs(wrap_angle(x)) for x in np.r_[end.u, end.psi] - np.r_[b.u, b.psi])
+    assert float(m[1]) == pytest.approx(defect, rel=1e-3)
+    R, p = poses_from_states(pieces.surface, rolled.chart, rolled.u, rolled.x, rolled.psi)
+    ceiling = min(pieces.obstacles.signed_distances_Rp(R_i, p_i)["ceiling"]
+                  for R_i, p_i in zip(R, p))
+    assert ceiling < -1e-3
+    assert float(m[3]) == pytest.approx(-ceiling * 1e3, rel=0.02)
+
+
+def test_unsolved_pieces_are_reported_with_what_blocks_them(monkeypatch):
+    from drake_dxgrip.planners import direct
+
+    monkeypatch.setattr(direct, "ROUNDS", 1)
+    monkeypatch.setattr(direct, "MAX_EVALUATIONS", 2)  # far too few: no piece is solved
+    scenario = load_named_scenario("pad_reorient")
+    with pytest.raises(PlanningError, match=(
+            r"solved 0 of 9 pieces in 1 round of guesses; not solved: pieces \[0, 1, .*"
+            r"blocking it after the last round: defect [\d.e-]+ rad in (u|v|psi) between the "
+            r"end of chunk \d of 8 and (the goal state|the start of chunk \d); "
+            r"(deepest violation: the workspace disk \(radius 0.018 m\), by [\d.]+ mm|"
+            r"no obstacle or workspace violation)\)")):
+        _plan(scenario)
