@@ -106,7 +106,7 @@ def _guess(surface, start, goal, shape, rho, rng, jitter):
     return C, _choose_charts(surface, states)
 
 
-def _joined(surface, obstacles, shape, states, solved):
+def _joined(surface, obstacles, shape, states, solved, state_constraints=None):
     """The solved pieces as one piece (:meth:`PathShape.joined`) from the start to the goal:
     the waypoints' states become chunk states, free to move.  Returns ``(pieces, z)``."""
     n = len(solved)
@@ -119,12 +119,12 @@ def _joined(surface, obstacles, shape, states, solved):
         charts.extend(solved[i][3])
     pieces = _PieceSet(surface, obstacles, shape.joined(n), [states[0]], [states[-1]],
                        [charts], margin=MARGIN * surface.inner_radius,
-                       scale=surface.inner_radius)
+                       scale=surface.inner_radius, state_constraints=state_constraints)
     return pieces, pieces.pack([C], [S])
 
 
 def _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
-                  angle_tolerance):
+                  angle_tolerance, state_constraints=None):
     """Step 3 of the module docstring: roll ``path`` from ``start`` (adaptive, 1e-10) and
     check every sample and the end (:func:`~planners.rolling_planner._pose_error`); returns
     ``(X_final, position error m, angle error rad)`` or raises PlanningError."""
@@ -141,6 +141,11 @@ def _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
                     f"its pose at {rolled.s[i]:.4g} m of rolling (contact "
                     f"{np.round(rolled.x[i], 4).tolist()} m)",
                     obstacles.penetrations(X, rolled.x[i])))
+    if state_constraints is not None:
+        why = violated_state_constraints(state_constraints, R, p, rolled.x,
+                                         "the direct plan, rolled from the start,")
+        if why:
+            raise PlanningError(why)
     X_final = rolled.X_PO
     pos_err, ang_err = _pose_error(surface, X_final, X_goal)
     if pos_err > position_tolerance or ang_err > angle_tolerance:
@@ -151,8 +156,20 @@ def _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
     return X_final, pos_err, ang_err
 
 
+def violated_state_constraints(state_constraints, R, p, xy, what):
+    """PlanningError text for the samples where ``state_constraints`` (see
+    :func:`~planners.rolling_planner.plan_rolling`) is violated, or None."""
+    names, values = state_constraints(np.asarray(R), np.asarray(p), np.asarray(xy))
+    values = np.asarray(values, dtype=float).reshape(len(R), -1)
+    if values.size == 0 or values.min() >= 0.0:
+        return None
+    i, k = np.unravel_index(int(np.argmin(values)), values.shape)
+    return (f"{what} violates the state constraint '{names[k]}' by {-values[i, k]:.4g} at its "
+            f"sample {i} of {len(R)} (contact {np.round(np.asarray(xy)[i], 4).tolist()} m)")
+
+
 def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance: float,
-                angle_tolerance: float, settings, progress=None):
+                angle_tolerance: float, settings, progress=None, state_constraints=None):
     """A :class:`~planners.rolling_planner.RollingPlan` made as the module docstring says
     (``method`` ``"direct"``).  ``settings`` is the scenario's ``planner`` (its
     ``time_limit`` and ``seed`` are used).  Raises :class:`PlanningError` naming the cause:
@@ -166,6 +183,13 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
     start, goal, X_start, X_goal, waypoints = _endpoints_and_waypoints(
         surface, X_PO_start, X_PO_goal, obstacles, position_tolerance, angle_tolerance,
         settings, (surface.inner_radius, PIECE_STEP_RAD), t0, progress)
+    if state_constraints is not None:
+        for name, X in (("the start pose", X_start), ("the goal pose", X_goal)):
+            why = violated_state_constraints(
+                state_constraints, X.rotation().matrix()[None], X.translation()[None],
+                (start if name == "the start pose" else goal).x[None], name)
+            if why:
+                raise PlanningError(why)
     states = [start] + [state_from_pose(surface, resting_pose(surface, p, R),
                                         resting_tolerance=1e-6)
                         for p, R in waypoints[1:-1]] + [goal]
@@ -192,7 +216,8 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
         charts = [[states[i].chart] + [s.chart for s in st] for i, (_, st) in zip(todo, guesses)]
         pieces = _PieceSet(surface, obstacles, shape, [states[i] for i in todo],
                            [states[i + 1] for i in todo], charts,
-                           margin=MARGIN * surface.inner_radius, scale=surface.inner_radius)
+                           margin=MARGIN * surface.inner_radius, scale=surface.inner_radius,
+                           state_constraints=state_constraints)
         z0 = pieces.pack([C for C, _ in guesses],
                          [[np.r_[s.u, s.psi] for s in st] for _, st in guesses])
         try:
@@ -226,7 +251,7 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
     history = [(time.perf_counter() - t0, rolled_length(path))]
     initial = None
     if settings.effective_objective == "shortest" and settings.optimisation_time_limit > 0:
-        pieces, z = _joined(surface, obstacles, shape, states, solved)
+        pieces, z = _joined(surface, obstacles, shape, states, solved, state_constraints)
 
         def on_step(length):
             history.append((time.perf_counter() - t0, length))
@@ -239,7 +264,7 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
         shortened = pieces.vertices(z)[0]
         try:
             checked = _check_rolled(surface, obstacles, start, shortened, X_goal,
-                                    position_tolerance, angle_tolerance)
+                                    position_tolerance, angle_tolerance, state_constraints)
             path, initial = shortened, path
         except PlanningError as exc:
             warnings.warn(f"the shortened plan ({rolled_length(shortened):.4g} m) failed its "
@@ -254,7 +279,7 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
                                      "rolling the plan to check it")
     if checked is None:
         checked = _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
-                                angle_tolerance)
+                                angle_tolerance, state_constraints)
     X_final, pos_err, ang_err = checked
     return RollingPlan(
         surface=surface, start_pose=X_start, goal_pose=X_goal, plane_path=path,

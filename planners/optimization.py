@@ -222,7 +222,7 @@ class _PieceSet:
     lanes of the same integration, and the Jacobian is block-diagonal (sparse)."""
 
     def __init__(self, surface, obstacles, shape: PathShape, starts, goals, chunk_charts, *,
-                 margin, scale):
+                 margin, scale, state_constraints=None):
         self.surface, self.obstacles, self.shape = surface, obstacles, shape
         self.lanes = _Lanes(surface)
         self.max_step = MAX_STEP * surface.inner_radius
@@ -231,6 +231,7 @@ class _PieceSet:
         self.P = len(self.starts)
         self.charts = np.array(chunk_charts, dtype=int).reshape(self.P, shape.chunks)
         self.margin, self.scale = margin, scale
+        self.state_constraints = state_constraints
         self.n_ctrl = 2 * (shape.control_points - 2)
         self.n_piece = self.n_ctrl + 3 * (shape.chunks - 1)
         self.layout = _lane_layout(shape, self.B, self.n_ctrl)
@@ -295,7 +296,12 @@ class _PieceSet:
         lane_charts = np.repeat(C, m, axis=1)
         R, pp = poses_from_states(self.surface, lane_charts.ravel(), Y[..., :2].reshape(-1, 2),
                                   X.reshape(-1, 2), Y[..., 2].ravel())
-        self.constraint_names, sd = self.obstacles.signed_distances_batch(R, pp)
+        names, sd = self.obstacles.signed_distances_batch(R, pp)
+        if self.state_constraints is not None:  # the caller's, on every sample too
+            more, values = self.state_constraints(R, pp, X.reshape(-1, 2))
+            names = list(names) + list(more)
+            sd = np.hstack([sd, np.asarray(values, dtype=float).reshape(len(R), -1)])
+        self.constraint_names = names
         k = sd.shape[1]
         sd = sd.reshape(n_steps, P, G, m, k) / self.scale - self.margin / self.scale
         self._key, self.evaluations = key, self.evaluations + 1
@@ -563,7 +569,8 @@ def coarsen(pieces: _PieceSet, z, control_points: int):
         out_C.append(C)
         out_S.append(S)
     new = _PieceSet(pieces.surface, pieces.obstacles, new_shape, pieces.starts, pieces.goals,
-                    pieces.charts, margin=pieces.margin, scale=pieces.scale)
+                    pieces.charts, margin=pieces.margin, scale=pieces.scale,
+                    state_constraints=pieces.state_constraints)
     return new, new.pack(out_C, out_S)
 
 

@@ -290,6 +290,7 @@ def plan_rolling(
     angle_tolerance: float,
     settings: PlannerSpec | None = None,
     progress: Callable[[int, int, str], None] | None = None,
+    state_constraints: Callable | None = None,
 ) -> RollingPlan:
     """Plan a rolling motion of ``surface`` from ``X_PO_start`` to ``X_PO_goal`` among
     ``obstacles``: the final contact point within ``position_tolerance`` metres of the goal's
@@ -301,9 +302,18 @@ def plan_rolling(
     default ``PlannerSettings()``.  With ``settings.method == "direct"`` the problem goes to
     :func:`drake_dxgrip.planners.direct.plan_direct` instead (short pieces solved directly;
     no a-priori bound).  ``progress(done, total, message)`` is called as pieces are planned.
+
+    ``state_constraints`` (method ``direct`` only) adds constraints on every sampled state:
+    ``state_constraints(R_PO (n, 3, 3), p_PO (n, 3), p_xy (n, 2)) -> (names, values (n, k))``,
+    feasible where every value is >= 0.  Give the values in metres (they are scaled like
+    the obstacles' signed distances).  The planner enforces them on every integration step
+    of the solve, and the returned plan is checked against them at every sample, with the
+    start and the goal.  For example the upper pad's reach of the execution issue.
+
     Raises :class:`PlanningError` naming the cause and the numbers: start or goal in
-    collision, an object that fits the corridor in no orientation, no collision-free path, a
-    tolerance beyond the move budget, or the time limit.
+    collision or violating a state constraint, an object that fits the corridor in no
+    orientation, no collision-free path, a tolerance beyond the move budget, or the time
+    limit.
     """
     budget = PlannerSettings() if settings is None else settings
     tuning = budget if isinstance(budget, PlannerSettings) else PlannerSettings()
@@ -313,7 +323,11 @@ def plan_rolling(
 
         return plan_direct(surface, X_PO_start, X_PO_goal, obstacles,
                            position_tolerance=position_tolerance,
-                           angle_tolerance=angle_tolerance, settings=budget, progress=progress)
+                           angle_tolerance=angle_tolerance, settings=budget, progress=progress,
+                           state_constraints=state_constraints)
+    if state_constraints is not None:
+        raise PlanningError("state_constraints need planner.method 'direct' (the local-local "
+                            f"planner's loops cannot take them); the method is {budget.method!r}")
     start, goal, X_start, X_goal, waypoints = _endpoints_and_waypoints(
         surface, X_PO_start, X_PO_goal, obstacles, position_tolerance, angle_tolerance,
         budget, (tuning.waypoint_step_m, tuning.waypoint_step_rad), t0, progress)

@@ -323,3 +323,50 @@ def test_unsolved_pieces_are_reported_with_what_blocks_them(monkeypatch):
             r"(deepest violation: the workspace disk \(radius 0.018 m\), by [\d.]+ mm|"
             r"no obstacle or workspace violation)\)")):
         _plan(scenario)
+
+
+# -- state constraints (the execution issue's hook) -------------------------------------------
+
+
+def _half_plane(y_min):
+    """A state constraint: the contact point on the plane at y >= y_min (metres)."""
+    def constraint(R_PO, p_PO, p_xy):
+        return [f"contact y >= {y_min:g} m"], (p_xy[:, 1] - y_min)[:, None]
+    return constraint
+
+
+def _plan_with(scenario, constraint):
+    surface = scenario.make_surface()
+    obstacles = scenario.make_obstacles(surface)
+    plan = plan_rolling(surface, scenario.start_pose(surface), scenario.goal_pose(surface),
+                        obstacles, position_tolerance=scenario.tolerance.position,
+                        angle_tolerance=scenario.tolerance.angle_rad,
+                        settings=scenario.planner, state_constraints=constraint)
+    return surface, obstacles, plan
+
+
+def test_state_constraints_hold_at_every_rolled_sample():
+    scenario = _straight_roll_scenario(", objective: feasible")
+    # Without the constraint the first plan's loops reach y = -4 mm (measured); the
+    # constraint y >= -1 mm is then active.
+    surface, obstacles, free = _plan_with(scenario, None)
+    rolled_free = _check_by_rolling(scenario, surface, obstacles, free)
+    assert rolled_free.x[:, 1].min() < -0.002
+    for extra in (", objective: feasible", ", optimisation_time_limit: 2"):
+        scenario = _straight_roll_scenario(extra)
+        surface, obstacles, plan = _plan_with(scenario, _half_plane(-0.001))
+        rolled = _check_by_rolling(scenario, surface, obstacles, plan)
+        assert rolled.x[:, 1].min() >= -0.001
+
+
+def test_state_constraints_violated_at_the_start_are_refused():
+    scenario = _straight_roll_scenario()
+    with pytest.raises(PlanningError, match=r"the start pose violates the state constraint "
+                                            r"'contact y >= 0.01 m' by 0.01"):
+        _plan_with(scenario, _half_plane(0.01))
+
+
+def test_state_constraints_need_the_direct_method():
+    scenario = load_scenario(text="object: sphere:0.05\ngoal: {contact: [0.1, 0]}\n")
+    with pytest.raises(PlanningError, match="state_constraints need planner.method 'direct'"):
+        _plan_with(scenario, _half_plane(-0.01))
