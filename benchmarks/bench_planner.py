@@ -76,7 +76,8 @@ def ours(scenario, surface, obstacles, tol, repeats, method="local_local",
     ``optimisation_time``, the first feasible plan and the shortened one) and the length
     history of the last run."""
     times, plan = [], None
-    objective = "shortest" if method == "direct" and optimisation_time > 0 else None
+    objective = None if method != "direct" else (
+        "shortest" if optimisation_time > 0 else "feasible")
     for _ in range(repeats):
         t0 = time.perf_counter()
         try:
@@ -84,8 +85,7 @@ def ours(scenario, surface, obstacles, tol, repeats, method="local_local",
                                 scenario.goal_pose(surface), obstacles,
                                 position_tolerance=tol[0], angle_tolerance=tol[1],
                                 settings=PlannerSettings(
-                                    time_limit=120.0, method=method, objective=objective
-                                    or ("feasible" if method == "direct" else None),
+                                    time_limit=120.0, method=method, objective=objective,
                                     optimisation_time_limit=optimisation_time))
         except PlanningError as exc:
             failure = {"time_s": time.perf_counter() - t0, "solved": False,

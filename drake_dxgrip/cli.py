@@ -162,20 +162,18 @@ def _plan(args) -> int:
                                     "rolling_length_m", "path_length_m", "lower_bound_m",
                                     "lower_bound_kind", "position_error_m", "angle_error_deg",
                                     "waypoints", "method")}
-    if len(plan.length_history) > 1:  # the shortening stage changed the plan
+    shortened = ""
+    if plan.initial_plane_path is not None:  # the shortening stage changed the plan
         first_s, first_m = plan.length_history[0]
         summary.update(first_feasible_length_m=float(first_m),
                        first_feasible_time_s=float(first_s))
+        shortened = f", shortened from {first_m:.3f} m found in {first_s:.2f} s"
     summary.update(out=outputs.path("--out"), plot=outputs.path("--plot"),
                    object=data["object"])
     if args.json:
         print(json_text(summary))
     else:
         how = ("direct" if plan.method == "direct" else f"bound {plan.move_bound}")
-        shortened = ""
-        if len(plan.length_history) > 1:
-            first_s, first_m = plan.length_history[0]
-            shortened = f", shortened from {first_m:.3f} m found in {first_s:.2f} s"
         print(f"planned in {plan.planning_time_s:.2f} s: {plan.moves} moves ({how}), "
               f"{plan.rolling_length_m:.3f} m of rolling (lower bound "
               f"{plan.lower_bound_m:.3f} m{shortened}); final error "

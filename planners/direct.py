@@ -184,10 +184,11 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
         surface, X_PO_start, X_PO_goal, obstacles, position_tolerance, angle_tolerance,
         settings, (surface.inner_radius, PIECE_STEP_RAD), t0, progress)
     if state_constraints is not None:
-        for name, X in (("the start pose", X_start), ("the goal pose", X_goal)):
+        for name, X, state in (("the start pose", X_start, start),
+                               ("the goal pose", X_goal, goal)):
             why = violated_state_constraints(
                 state_constraints, X.rotation().matrix()[None], X.translation()[None],
-                (start if name == "the start pose" else goal).x[None], name)
+                state.x[None], name)
             if why:
                 raise PlanningError(why)
     states = [start] + [state_from_pose(surface, resting_pose(surface, p, R),
@@ -265,7 +266,8 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
         try:
             checked = _check_rolled(surface, obstacles, start, shortened, X_goal,
                                     position_tolerance, angle_tolerance, state_constraints)
-            path, initial = shortened, path
+            if len(history) > 1:  # a step was kept: the plan changed
+                path, initial = shortened, path
         except PlanningError as exc:
             warnings.warn(f"the shortened plan ({rolled_length(shortened):.4g} m) failed its "
                           f"check, {exc}; returning the plan before shortening "

@@ -90,7 +90,8 @@ class RollingPlan:
     method: str = "local_local"
     #: The rolled length as the planner went: ``(seconds since the planner started, metres)``,
     #: the first feasible plan's first; the shortening stage (objective "shortest") adds one
-    #: entry per kept step.
+    #: entry per kept step, and a last one with the first plan's length if the shortened plan
+    #: failed its check (then the first plan is returned, with a warning).
     length_history: list = field(default_factory=list)
     #: The first feasible plan's plane path when the shortening stage changed it, else None.
     initial_plane_path: np.ndarray | None = None
@@ -325,6 +326,9 @@ def plan_rolling(
                            position_tolerance=position_tolerance,
                            angle_tolerance=angle_tolerance, settings=budget, progress=progress,
                            state_constraints=state_constraints)
+    if budget.effective_objective == "shortest":
+        raise PlanningError("objective 'shortest' needs planner.method 'direct' (only it has a "
+                            f"shortening stage); the method is {budget.method!r}")
     if state_constraints is not None:
         raise PlanningError("state_constraints need planner.method 'direct' (the local-local "
                             f"planner's loops cannot take them); the method is {budget.method!r}")
