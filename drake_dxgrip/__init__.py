@@ -13,13 +13,17 @@ Layers, lowest first; a module imports only from its own layer and the ones belo
 2. :mod:`drake_dxgrip.planners` (rolling planners; the repository's ``planners/`` folder) and
    :mod:`~drake_dxgrip.reconstruction` (the spherical-harmonic fit, coverage, evaluation);
 3. the models in Drake: :mod:`~drake_dxgrip.gripper` (DxGrip-II, ``AddDxGrip``, its
-   kinematics) and :mod:`~drake_dxgrip.object_models` (object model files, ``AddObject``);
+   kinematics), :mod:`~drake_dxgrip.object_models` (object model files, ``AddObject``) and
+   :mod:`~drake_dxgrip.pad_mapping` (a rolling plan mapped onto the jaw offset and the pad
+   angles, timed under the joints' limits);
 4. :mod:`~drake_dxgrip.systems`: LeafSystems, one concept a module (controllers, sensors, jaw
    command, shape reconstructor, exploration gait);
 5. :mod:`~drake_dxgrip.scenario` (the station scenario) and :mod:`~drake_dxgrip.station`
    (the Diagram builders);
 6. :mod:`~drake_dxgrip.runs`: the only place a ``Simulator`` is made (simulate, measure a
-   roll, explore), and :mod:`~drake_dxgrip.visualization` (Meshcat on localhost, framing);
+   roll, explore), :mod:`~drake_dxgrip.execution` (a plan executed by the gripper, on the
+   runs' simulator and grasp watch) and :mod:`~drake_dxgrip.visualization` (Meshcat on
+   localhost, framing);
 7. :mod:`~drake_dxgrip.cli`, :mod:`~drake_dxgrip.console` (progress, summaries),
    :mod:`~drake_dxgrip.demo`, :mod:`~drake_dxgrip.plotting` and the notebooks.
 """

@@ -270,6 +270,17 @@ def _wait(args, meshcat) -> None:
         wait_for_user(meshcat)
 
 
+def _with_progress(args, desc: str, run, scenario, meshcat):
+    """``run(scenario, meshcat=..., progress=...)`` with a progress bar of simulated time
+    (none with --quiet)."""
+    bar = Progress(enabled=not args.quiet, desc=desc)
+    try:
+        return run(scenario, meshcat=meshcat, progress=lambda t, total: bar(
+            t, total, f"t = {t:.1f} s of {total:.1f} s"))
+    finally:
+        bar.close()
+
+
 def _explore(args) -> int:
     from drake_dxgrip.reconstruction.evaluation import reconstruction_mesh
     from drake_dxgrip.runs import run_exploration, save_reconstruction, show_reconstruction
@@ -279,10 +290,7 @@ def _explore(args) -> int:
                                     ("--plot", args.plot, "png"), ("--html", args.html, "html")],
                              scenario_file=args.scenario_file, object_spec=scenario.object)
     meshcat = _meshcat(args)
-    bar = Progress(enabled=not args.quiet, desc="explore")
-    result = run_exploration(scenario, meshcat=meshcat, progress=lambda t, total: bar(
-        t, total, f"t = {t:.1f} s of {total:.1f} s"))
-    bar.close()
+    result = _with_progress(args, "explore", run_exploration, scenario, meshcat)
     if meshcat is not None and result.fit is not None and result.X_WE is not None:
         show_reconstruction(meshcat, result)
     if meshcat is not None:
@@ -321,6 +329,65 @@ def _explore(args) -> int:
     for warning in result.fit.warnings:
         print(f"dxgrip explore: warning: {warning}", file=sys.stderr)
     _wait(args, meshcat)
+    return _output_status(outputs)
+
+
+#: What an executed manoeuvre must reach to count as done (the execution issue's open-loop
+#: targets): ``dxgrip execute`` exits 1 beyond them.
+EXECUTE_ANGLE_DEG = 3.0
+EXECUTE_CONTACT_M = 0.002
+
+
+def _execute(args) -> int:
+    import dataclasses
+
+    import numpy as np
+
+    from drake_dxgrip.execution import run_execution
+    from drake_dxgrip.scenario import validate_station_scenario
+
+    if args.duration is not None:
+        raise ScenarioError("dxgrip execute: --duration does not apply (the run lasts the "
+                            "settling, the planned motion and execution.hold_time)")
+    scenario = _station_scenario(args, "execute")
+    goal = {key: [float(v) for v in value] for key, value in (
+        ("goal_rpy_deg", args.goal_rpy_deg), ("goal_contact", args.goal_contact))
+        if value is not None}
+    if goal:
+        scenario = dataclasses.replace(scenario, execution=dataclasses.replace(
+            scenario.execution, **goal))
+        _load_scenario(args.command, lambda: validate_station_scenario(scenario))
+    outputs = _check_outputs(args, [("--html", args.html, "html")],
+                             scenario_file=args.scenario_file, object_spec=scenario.object)
+    meshcat = _meshcat(args)
+    result = _with_progress(args, "execute", run_execution, scenario, meshcat)
+    if meshcat is not None:
+        outputs.write("--html", lambda p: p.write_text(meshcat.StaticHtml(), encoding="utf-8"))
+    summary = {"scenario": args.scenario_file or args.scenario or "execute",
+               "object": scenario.object, **result.to_dict(), "html": outputs.path("--html")}
+    if args.json:
+        print(json_text(summary))
+    else:
+        e, p = summary["error"], summary["plan"]
+        print(f"dxgrip execute: {summary['object']}, goal R_GO rpy "
+              f"{scenario.execution.goal_rpy_deg} deg at {scenario.execution.goal_contact} m: "
+              f"ended {e['angle_deg']:.2f} deg and {e['contact_m'] * 1e3:.2f} mm from it "
+              f"(off its own plan by {summary['execution_error']['angle_deg']:.2f} deg); plan "
+              f"{p['rolling_length_m']:.3f} m of rolling in {p['planning_time_s']:.1f} s, "
+              f"motion {summary['motion_time_s']:.1f} s (lower pad turned "
+              f"{summary['lower_pad_turning_rad']:.1f} rad), {summary['sim_time_s']:.1f} s "
+              f"simulated at {summary['realtime_rate']:.2f}x real time")
+    _wait(args, meshcat)
+    if result.grasp_lost_at is not None:
+        print(f"dxgrip execute: the grasp was lost at t = {result.grasp_lost_at:.3f} s "
+              f"({result.grasp_lost_reason}); the run stopped there", file=sys.stderr)
+        return 1
+    if (np.degrees(result.error_angle) > EXECUTE_ANGLE_DEG
+            or result.error_contact > EXECUTE_CONTACT_M):
+        print(f"dxgrip execute: missed the goal: {np.degrees(result.error_angle):.2f} deg and "
+              f"{result.error_contact * 1e3:.2f} mm off, beyond {EXECUTE_ANGLE_DEG:g} deg / "
+              f"{EXECUTE_CONTACT_M * 1e3:g} mm (open loop: see the README)", file=sys.stderr)
+        return 1
     return _output_status(outputs)
 
 
@@ -453,8 +520,10 @@ def _named_scenarios() -> list:
         described = _scenario_descriptions(path)
         raw = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
         for name in names:
+            entry = raw.get(name) or {}
             commands = (["plan"] if kind == "planning" else
-                        ["explore"] if "exploration" in (raw.get(name) or {}) else ["simulate"])
+                        ["explore"] if "exploration" in entry else
+                        ["execute"] if "execution" in entry else ["simulate"])
             out.append({"name": name, "kind": kind, "file": f"models/scenarios/{filename}",
                         "commands": commands, "description": described.get(name, "")})
     return out
@@ -475,8 +544,9 @@ def _scenarios(args) -> int:
         "planning": "Planning scenarios (models/scenarios/planning.yaml), for "
                     "`dxgrip plan --scenario NAME`:",
         "station": "Station scenarios (models/scenarios/station.yaml), for "
-                   "`dxgrip simulate --scenario NAME` and `dxgrip explore --scenario NAME` "
-                   "(both take every one; in brackets the command it is made for):",
+                   "`dxgrip simulate --scenario NAME`, `dxgrip explore --scenario NAME` and "
+                   "`dxgrip execute --scenario NAME` (each takes every one; in brackets the "
+                   "command it is made for):",
     }
     kind = None
     for s in scenarios:
@@ -568,6 +638,18 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--mesh", help="write the reconstruction as a mesh in the object's frame")
     ex.add_argument("--plot", help="write a PNG of the samples and the radial error")
     ex.set_defaults(func=_explore)
+    exe = sub.add_parser("execute", help="plan a rolling manoeuvre on the gripper and execute "
+                                         "it in the station")
+    _station_arguments(exe, "a named scenario of SCENARIO_FILE, or without one of "
+                            "models/scenarios/station.yaml (default: execute; "
+                            "execute_sphere)", _OBJECT_HELP + "; it needs an analytic surface")
+    exe.add_argument("--goal-rpy-deg", nargs=3, type=float, metavar=("R", "P", "Y"),
+                     help="the goal orientation R_GO (Drake RollPitchYaw, degrees) in the "
+                          "grasp frame G")
+    exe.add_argument("--goal-contact", nargs=2, type=float, metavar=("X", "Y"),
+                     help="the goal contact point on the lower pad, in G (m; default its "
+                          "centre)")
+    exe.set_defaults(func=_execute)
     scenarios = sub.add_parser("scenarios", help="list the named scenarios of every kind and "
                                                  "the commands that take them")
     scenarios.add_argument("--json", action="store_true", help="print the list as JSON")

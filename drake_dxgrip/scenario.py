@@ -34,6 +34,7 @@ from pydrake.visualization import VisualizationConfig
 from drake_dxgrip.errors import DxGripError, ObjectModelError, ScenarioError
 from drake_dxgrip.gripper import dxgrip_geometry
 from drake_dxgrip.objects import object_mesh, object_surface, parse_object_spec
+from drake_dxgrip.planners.scenario import PlannerSpec
 from drake_dxgrip.reconstruction import check_regularization, check_weighting
 from drake_dxgrip.resources import models_path
 from drake_dxgrip.systems.controllers import GraspForceParams
@@ -117,6 +118,43 @@ class ExplorationSpec:
 
 
 @dataclass
+class ExecutionSpec:
+    """A rolling manoeuvre planned on the gripper and executed by it (``dxgrip execute``;
+    ignored by the station).  Frames: G, fixed to the flange at the centre of the lower pad's
+    surface, z the pad's outward normal, x the offset direction; L, the lower pad's surface
+    frame, G turned by the lower pad's angle (drake_dxgrip.execution)."""
+
+    # The goal orientation R_GO (Drake RollPitchYaw, degrees) and the goal contact point on
+    # the lower pad, in G (m).
+    goal_rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    goal_contact: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    # Tolerances of the plan (m, degrees).
+    position_tolerance: float = 0.001
+    angle_tolerance_deg: float = 1.0
+    # Where the contacts may go: within this radius of each pad's centre (m; the pads'
+    # covers are 22 mm in radius).
+    lower_pad_radius: float = 0.018
+    upper_pad_radius: float = 0.018
+    # The jaw offset held while the grasp closes and settles (m; not 0, where the lower pad's
+    # angle is undetermined), and how long it settles before the start pose is measured (s).
+    initial_offset: float = 0.010
+    settle_time: float = 0.8
+    # The largest contact speed on the lower pad (m/s), and how long the motion settles at
+    # the end before the final pose is measured (s).
+    max_contact_speed: float = 0.05
+    hold_time: float = 0.5
+    # The surface the plan rolls: "penetrated" (the object's surface moved inward by the depth
+    # the pads' covers are squeezed, measured at the start: the compliant contact rolls the
+    # object on a smaller radius, about 30 deg of error per metre of rolling otherwise) or
+    # "nominal" (the object's own surface; sphere and ellipsoid only for "penetrated").
+    rolling_surface: str = "penetrated"
+    # The planner (drake_dxgrip.planners.scenario.PlannerSpec: method "direct" plans in a
+    # pad-sized workspace).
+    planner: PlannerSpec = field(default_factory=lambda: PlannerSpec(
+        method="direct", time_limit=120.0, optimisation_time_limit=10.0))
+
+
+@dataclass
 class StationScenario:
     """A DxGrip-II simulation: Drake's configs under their own names, then the station's."""
 
@@ -157,6 +195,8 @@ class StationScenario:
     duration: float = 2.0
     # Exploration and reconstruction (dxgrip explore).
     exploration: ExplorationSpec = field(default_factory=ExplorationSpec)
+    # A manoeuvre planned and executed on the gripper (dxgrip execute).
+    execution: ExecutionSpec = field(default_factory=ExecutionSpec)
 
     # Deprecated attribute names (the loader renames the YAML keys).
     duration_s = renamed_attribute("StationScenario", "duration_s", "duration")
@@ -263,6 +303,29 @@ def validate_station_scenario(s: StationScenario) -> None:
         raise ScenarioError(f"scenario field 'exploration' needs speed, sweep_radius, "
                             f"turn_rate, turn_acceleration > 0, loops_per_sweep >= 1, "
                             f"start_time >= 0, degree >= 0; got {e}")
+    x = s.execution
+    for key, n in (("goal_rpy_deg", 3), ("goal_contact", 2)):
+        value = getattr(x, key)
+        if len(value) != n or not all(np.isfinite(value)):
+            raise ScenarioError(f"scenario field 'execution.{key}' needs {n} finite numbers, "
+                                f"got {value}")
+    for key in ("position_tolerance", "angle_tolerance_deg", "lower_pad_radius",
+                "upper_pad_radius", "initial_offset", "settle_time", "max_contact_speed"):
+        value = getattr(x, key)
+        if not (np.isfinite(value) and value > 0):
+            raise ScenarioError(f"scenario field 'execution.{key}' must be a positive number, "
+                                f"got {value}")
+    if not x.hold_time >= 0:
+        raise ScenarioError(f"scenario field 'execution.hold_time' must be >= 0 s, got "
+                            f"{x.hold_time}")
+    if x.rolling_surface not in ("penetrated", "nominal"):
+        raise ScenarioError(f"scenario field 'execution.rolling_surface' must be 'penetrated' "
+                            f"or 'nominal', got {x.rolling_surface!r}")
+    radius = float(np.hypot(*x.goal_contact))
+    if radius > x.lower_pad_radius:
+        raise ScenarioError(f"scenario field 'execution.goal_contact' {x.goal_contact} m is "
+                            f"{radius * 1e3:.3g} mm from the lower pad's centre, beyond "
+                            f"execution.lower_pad_radius {x.lower_pad_radius * 1e3:.3g} mm")
     try:
         s.grasp.validate()
     except DxGripError as exc:

@@ -72,3 +72,17 @@ OneOfEverything:
     turn_acceleration: 150.0
     seed: 2
     start_time: 0.5
+  execution:
+    goal_rpy_deg: [10.0, -5.0, 45.0]
+    goal_contact: [0.002, -0.001]
+    position_tolerance: 0.0015
+    angle_tolerance_deg: 1.5
+    lower_pad_radius: 0.017
+    upper_pad_radius: 0.0175
+    initial_offset: 0.008
+    settle_time: 0.7
+    max_contact_speed: 0.04
+    hold_time: 0.3
+    rolling_surface: nominal
+    planner: {time_limit: 60.0, seed: 3, max_moves: 10000, method: local_local,
+              objective: feasible, optimisation_time_limit: 5.0}

@@ -51,7 +51,8 @@ def test_scenarios_lists_every_named_scenario_with_a_description(dxgrip):
         assert s["description"], f"{name} has no description in {s['file']}"
         assert "\n" not in s["description"] and len(s["description"]) <= 100, s
         assert s["commands"] == (["plan"] if name in planning else
-                                 ["explore"] if name.startswith("explore") else ["simulate"])
+                                 ["explore"] if name.startswith("explore") else
+                                 ["execute"] if name.startswith("execute") else ["simulate"])
     rc, text, _ = dxgrip("scenarios")
     assert rc == 0
     flat = " ".join(text.split())

@@ -29,5 +29,5 @@ def test_the_readmes_scenario_table_lists_every_named_scenario(dxgrip):
     rc, out, err = dxgrip("scenarios", "--json")
     assert rc == 0, err
     named = {s["name"]: s["commands"][0] for s in json.loads(out)}
-    table = dict(re.findall(r"^\| `(\w+)` \| (plan|simulate|explore) \|", README, re.M))
+    table = dict(re.findall(r"^\| `(\w+)` \| (plan|simulate|explore|execute) \|", README, re.M))
     assert table == named

@@ -109,3 +109,33 @@ explore_cone:
   duration: 20.0
   exploration: {contacts: contact_results, degree: 4, regularization: "1e-6",
                 weighting: directions, speed: 0.04, sweep_radius: 0.017}
+
+# Roll the ellipsoid onto its side and turn it 30 deg on the pad (dxgrip execute, mode D).
+# A rolling manoeuvre planned on the gripper and executed open loop (drake_dxgrip.execution):
+# the jaw normals vertical, the grasp settles for 0.8 s, the goal R_GO = rpy (90, 0, 30) deg
+# with the contact back at the lower pad's centre; the 30 deg about the pad normal is a turn
+# of the lower pad (no rolling), the 90 deg roll takes loops within the 18 mm pad (about
+# 0.8 m of rolling).  Open loop it misses by tens of degrees: README, "Plans executed by
+# DxGrip-II".
+execute:
+  object: ellipsoid:0.03,0.025,0.022
+  R_FO_rpy_deg: [0, 0, 0]
+  R_WF_rpy_deg: [0, 0, 0]
+  grasp: {grasp_force: 5.0, admittance: 0.02}
+  duration: 60.0
+  execution:
+    goal_rpy_deg: [90, 0, 30]
+    goal_contact: [0.0, 0.0]
+
+# Turn a 44 mm sphere by 120 deg about a horizontal axis (dxgrip execute).
+# The same manoeuvre on a sphere (radius 22 mm, 0.1 kg): R_GO = rpy (120, 0, 0) deg, contact
+# back at the pad's centre.
+execute_sphere:
+  object: sphere:0.022
+  R_FO_rpy_deg: [0, 0, 0]
+  R_WF_rpy_deg: [0, 0, 0]
+  grasp: {grasp_force: 5.0, admittance: 0.02}
+  duration: 60.0
+  execution:
+    goal_rpy_deg: [120, 0, 0]
+    goal_contact: [0.0, 0.0]

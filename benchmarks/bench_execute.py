@@ -1,0 +1,114 @@
+"""Plans executed by DxGrip-II open loop (drake_dxgrip.execution): how far from the goal, and why.
+
+    python benchmarks/bench_execute.py [--workers N] [--random N] [--seed S] [--quick]
+
+One table.  Rows:
+
+- goals on the ellipsoid 30 x 25 x 22 mm of the ``execute`` scenario: two turns on the pad,
+  a tilt plus a turn, ``--random`` seeded random goals (tilt up to 30 deg about a random
+  horizontal axis, any turn about the pad normal), and the named scenarios ``execute`` and
+  ``execute_sphere``;
+- one goal (rpy 20, 0, 30) under other contact settings: the object's hydroelastic resolution
+  hint, the plant's time step, the grasp force, the plan on the nominal surface instead of the
+  one moved in by the pads' squeeze.
+
+Columns: the final error against the goal (angle, contact), the plan's rolling length, the
+upper pad's total turn relative to the object (the object slips in spin by about 1.5 % of it:
+tests/test_execution.py), the motion's duration, planning time, real-time rate of the
+simulation.  Runs go ``--workers`` at a time (default 2), so the real-time rates are those of
+runs side by side.  ``--quick`` runs the first two rows only.
+"""
+
+import argparse
+import multiprocessing
+import sys
+import time
+
+import numpy as np
+
+
+def _case(args):
+    label, name, text = args
+    from drake_dxgrip.errors import DxGripError
+    from drake_dxgrip.execution import run_execution
+    from drake_dxgrip.scenario import load_named_station_scenario
+
+    t0 = time.perf_counter()
+    try:
+        result = run_execution(load_named_station_scenario(name, text))
+    except DxGripError as exc:
+        return label, None, f"{type(exc).__name__}: {exc}"[:160], time.perf_counter() - t0
+    return label, result.to_dict(), "", time.perf_counter() - t0
+
+
+def _random_goals(n, seed):
+    rng = np.random.default_rng(seed)
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    goals = []
+    for _ in range(n):
+        axis = rng.uniform(0.0, 2.0 * np.pi)
+        tilt = np.radians(rng.uniform(5.0, 30.0))
+        yaw = rng.uniform(-np.pi, np.pi)
+        R = (RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeZRotation(axis)
+             @ RotationMatrix.MakeXRotation(tilt) @ RotationMatrix.MakeZRotation(-axis))
+        goals.append(np.degrees(RollPitchYaw(R).vector()).round(2).tolist())
+    return goals
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--random", type=int, default=4, help="random goals (seeded)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args(argv)
+
+    def goal(rpy, extra=""):
+        return "execution: {goal_rpy_deg: " + str(list(rpy)) + "}" + extra
+
+    cases = [("turn 60", "execute", goal([0, 0, 60])),
+             ("turn -120", "execute", goal([0, 0, -120]))]
+    if not args.quick:
+        cases += [("tilt 20 + turn 30", "execute", goal([20, 0, 30]))]
+        cases += [(f"random {i} {g}", "execute", goal(g))
+                  for i, g in enumerate(_random_goals(args.random, args.seed))]
+        cases += [("execute (90, 0, 30)", "execute", None),
+                  ("execute_sphere (120, 0, 0)", "execute_sphere", None)]
+        base = [20, 0, 30]
+        cases += [("  resolution hint 4 mm", "execute",
+                   [goal(base), "object_resolution_hint: 0.004"]),
+                  ("  time step 1 ms", "execute",
+                   [goal(base), "plant_config: {time_step: 0.001}"]),
+                  ("  grasp force 10 N", "execute",
+                   [goal(base), "grasp: {grasp_force: 10.0}"]),
+                  ("  nominal surface", "execute",
+                   "execution: {goal_rpy_deg: [20, 0, 30], rolling_surface: nominal}")]
+    t0 = time.perf_counter()
+    with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
+        rows = pool.map(_case, cases, chunksize=1)
+    head = (f"{'case':<34} {'angle':>7} {'contact':>8} {'rolled':>7} {'rel spin':>8} "
+            f"{'motion':>7} {'plan':>6} {'rt':>5}")
+    print(head)
+    print(f"{'':<34} {'deg':>7} {'mm':>8} {'m':>7} {'rad':>8} {'s':>7} {'s':>6} {'x':>5}")
+    angles = []
+    for label, d, error, _wall in rows:
+        if d is None:
+            print(f"{label:<34} {error}")
+            continue
+        lost = ("" if d["grasp_lost_at_s"] is None
+                else f"  grasp lost at {d['grasp_lost_at_s']:.1f} s")
+        print(f"{label:<34} {d['error']['angle_deg']:7.2f} {d['error']['contact_m'] * 1e3:8.2f} "
+              f"{d['plan']['rolling_length_m']:7.3f} {d['relative_spin_rad']:8.2f} "
+              f"{d['motion_time_s']:7.1f} {d['plan']['planning_time_s']:6.1f} "
+              f"{d['realtime_rate']:5.2f}{lost}")
+        if not label.startswith(" "):
+            angles.append(d["error"]["angle_deg"])
+    if angles:
+        print(f"\ngoals: median {np.median(angles):.2f} deg, worst {max(angles):.2f} deg "
+              f"over {len(angles)}; {time.perf_counter() - t0:.0f} s in all")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,367 @@
+"""Rolling plans executed by DxGrip-II (paper mode D): ``dxgrip execute``.
+
+:func:`run_execution` runs the whole manoeuvre of a station scenario's ``execution`` section:
+
+1. the station (:func:`~drake_dxgrip.station.MakeDxGripStation`, hydroelastic contact) closes
+   on the object at the offset ``execution.initial_offset`` and settles for
+   ``execution.settle_time``; the object's pose relative to the lower pad, ``X_LO``, is
+   measured in the simulation and projected onto the pad (resting on it);
+2. the goal, stated in G (``goal_rpy_deg`` is ``R_GO``, ``goal_contact`` the contact point in G),
+   is reached by rolling and by turning the lower pad: a turn about the pad normal costs no
+   rolling, so the plan's goal in L is ``R_LO = Rz(-phi) R_GO`` for the final lower pad angle
+   ``phi`` that leaves the least rotation to roll (the swing of ``R_LO_start^T R_GO`` about
+   z is free); the planner (:func:`~drake_dxgrip.planners.rolling_planner.plan_rolling`,
+   method ``direct``) plans in the lower pad's disk of ``lower_pad_radius``;
+3. the plan is mapped onto the jaw offset and the pad angles
+   (:func:`~drake_dxgrip.pad_mapping.map_plan`, ending with the turn of the lower pad to
+   ``phi``) and timed under the joints' limits (:func:`~drake_dxgrip.pad_mapping.time_scale`);
+   a plan that needs the upper contact off its pad is refused there, before it runs;
+4. a :class:`PadCommandSource` plays the trajectories into the station's external task inputs;
+   the run stops when the grasp is lost; after ``hold_time`` the final pose is measured.
+
+The result (:class:`ExecutionResult`) has the start, goal, planned and achieved ``X_GO`` and
+the errors: the angle between achieved and goal ``R_GO``, and the distance between achieved
+and goal contact points on the lower pad.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+
+from drake_dxgrip.errors import PlanningError, ScenarioError
+from drake_dxgrip.gripper import dxgrip_geometry
+from drake_dxgrip.objects import object_surface
+from drake_dxgrip.pad_mapping import PadTrajectories, map_plan, time_scale
+from drake_dxgrip.planners.obstacles import Obstacles
+from drake_dxgrip.planners.rolling_planner import plan_rolling
+from drake_dxgrip.planners.sampling import rotation_angle
+from drake_dxgrip.planners.scenario import ObstaclesSpec, WorkspaceSpec
+from drake_dxgrip.rolling import resting_pose
+from drake_dxgrip.runs import _GraspWatch, _MeshcatSession, advance, make_simulator
+from drake_dxgrip.scenario import StationScenario, check_grasp_can_form
+from drake_dxgrip.station import MakeDxGripStation, export_all_outputs, station_plant
+
+__all__ = ["ExecutionResult", "PadCommandSource", "best_lower_pad_angle", "run_execution"]
+
+
+@dataclass
+class _Command:
+    trajectories: PadTrajectories | None
+    start_time: float
+    hold: np.ndarray  # (offset, upper pad, lower pad) before any trajectory
+
+
+class PadCommandSource(LeafSystem):
+    """Plays :class:`~drake_dxgrip.pad_mapping.PadTrajectories` into the station's external
+    task inputs: outputs ``offset`` (1,) m, ``pad_angles`` (2,: upper, lower) rad and
+    ``pad_rates`` (2,) rad/s.  The trajectories live in the context (an abstract parameter),
+    set by :meth:`set_trajectories` to start at a given time; before it and without any the
+    source holds ``offset0`` and the pad angles, after the end it holds the last values."""
+
+    def __init__(self, offset0: float, upper_pad0: float = 0.0, lower_pad0: float = 0.0):
+        super().__init__()
+        self._index = self.DeclareAbstractParameter(AbstractValue.Make(
+            _Command(None, 0.0, np.array([offset0, upper_pad0, lower_pad0], float))))
+        self.DeclareVectorOutputPort("offset", 1, self._offset)
+        self.DeclareVectorOutputPort("pad_angles", 2, self._angles)
+        self.DeclareVectorOutputPort("pad_rates", 2, self._rates)
+
+    def set_trajectories(self, context, trajectories: PadTrajectories,
+                         start_time: float) -> None:
+        """Play ``trajectories`` from ``start_time`` (s) on, in this system's ``context``."""
+        command = context.get_abstract_parameter(self._index).get_value()
+        context.get_mutable_abstract_parameter(self._index).set_value(
+            _Command(trajectories, float(start_time), command.hold))
+
+    def _values(self, context, rates: bool) -> np.ndarray:
+        command = context.get_abstract_parameter(self._index).get_value()
+        if command.trajectories is None:
+            return np.zeros(3) if rates else command.hold
+        t = context.get_time() - command.start_time
+        if t < 0.0:
+            return np.zeros(3) if rates else command.hold
+        traj = command.trajectories
+        return traj.rates(t) if rates else traj.values(t)
+
+    def _offset(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self._values(context, False)[:1])
+
+    def _angles(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self._values(context, False)[1:])
+
+    def _rates(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self._values(context, True)[1:])
+
+
+def best_lower_pad_angle(R_LO_start, R_GO_goal) -> float:
+    """The final lower pad angle ``phi`` (rad, in ``(-pi, pi]``) for which the rolling from
+    ``R_LO_start`` to ``Rz(-phi) R_GO_goal`` is the least rotation (geodesic angle)."""
+    R0 = np.asarray(R_LO_start)
+    Rg = np.asarray(R_GO_goal)
+
+    def angle(phi):
+        return rotation_angle(R0, RotationMatrix.MakeZRotation(-phi).matrix() @ Rg)
+
+    grid = np.linspace(-np.pi, np.pi, 721)
+    best = grid[int(np.argmin([angle(p) for p in grid]))]
+    from scipy.optimize import minimize_scalar
+
+    res = minimize_scalar(angle, bounds=(best - 0.01, best + 0.01), method="bounded",
+                          options={"xatol": 1e-10})
+    return float((res.x + np.pi) % (2.0 * np.pi) - np.pi)
+
+
+@dataclass(kw_only=True)
+class ExecutionResult:
+    """A manoeuvre planned on the gripper and executed (SI units; poses ``X_GO`` as
+    RigidTransforms, G the grasp frame of the module docstring)."""
+
+    X_GO_start: RigidTransform
+    X_GO_goal: RigidTransform
+    X_GO_planned_final: RigidTransform | None = None
+    X_GO_final: RigidTransform | None = None
+    # Angle between the achieved and the goal R_GO (rad), and distance between the
+    # achieved and the goal contact point on the lower pad (m).
+    error_angle: float = float("nan")
+    error_contact: float = float("nan")
+    # The same against the plan's own end (what open loop loses in execution).
+    execution_error_angle: float = float("nan")
+    execution_error_contact: float = float("nan")
+    plan: dict = field(default_factory=dict)
+    motion_time: float = 0.0  # the trajectories' duration, s
+    final_lower_pad_angle: float = 0.0  # the planned lower pad angle at the end, rad
+    lower_pad_turning: float = 0.0  # total |change| of the lower pad's angle, rad
+    upper_contact_max: float = 0.0  # farthest upper contact from the upper pad's centre, m
+    sim_time: float = 0.0
+    wall_time: float = 0.0
+    grasp_lost_at: float | None = None
+    grasp_lost_reason: str = ""
+    trajectories: PadTrajectories | None = None
+    # (t from the motion's start (s), angle (rad) and contact (m) off the plan's X_LO(t)),
+    # every 0.1 s of the motion.
+    history: list = field(default_factory=list)
+    relative_spin: float = 0.0  # total |turn| of the upper pad relative to L, rad
+    penetration: float = 0.0  # the pads' covers squeezed by this much at the start, m
+    # Achieved minus commanded offset (m) and pad angles (rad) at the end.
+    final_tracking_error: dict = field(default_factory=dict)
+
+    @property
+    def realtime_rate(self) -> float:
+        return self.sim_time / self.wall_time if self.wall_time > 0 else float("nan")
+
+    def to_dict(self) -> dict:
+        def pose(X):
+            return None if X is None else np.round(X.GetAsMatrix4(), 9).tolist()
+
+        return {
+            "X_GO_start": pose(self.X_GO_start), "X_GO_goal": pose(self.X_GO_goal),
+            "X_GO_planned_final": pose(self.X_GO_planned_final),
+            "X_GO_final": pose(self.X_GO_final),
+            "error": {"angle_deg": float(np.degrees(self.error_angle)),
+                      "contact_m": float(self.error_contact)},
+            "execution_error": {"angle_deg": float(np.degrees(self.execution_error_angle)),
+                                "contact_m": float(self.execution_error_contact)},
+            "plan": self.plan,
+            "motion_time_s": self.motion_time,
+            "final_lower_pad_angle_rad": self.final_lower_pad_angle,
+            "lower_pad_turning_rad": self.lower_pad_turning,
+            "upper_contact_max_m": self.upper_contact_max,
+            "relative_spin_rad": self.relative_spin,
+            "penetration_m": self.penetration,
+            "final_tracking_error": self.final_tracking_error,
+            "history": [{"t_s": round(t, 4), "angle_deg": float(np.degrees(a)),
+                         "contact_m": float(c)} for t, a, c in self.history],
+            "sim_time_s": self.sim_time, "wall_time_s": self.wall_time,
+            "realtime_rate": self.realtime_rate,
+            "grasp_lost_at_s": self.grasp_lost_at,
+            "grasp_lost_reason": self.grasp_lost_reason,
+        }
+
+
+def _resting_on_pad(surface, X_LO: RigidTransform):
+    """``X_LO`` projected onto the pad (the object resting on z = 0 with the same orientation
+    and the same contact point in the plane), and that contact point (2,)."""
+    R = X_LO.rotation().matrix()
+    at_origin = resting_pose(surface, [0.0, 0.0], R)
+    contact = X_LO.translation()[:2] - at_origin.translation()[:2]
+    return resting_pose(surface, contact, R), contact
+
+
+def effective_surface(surface, depth: float):
+    """The surface the object rolls on between compliant pads: ``surface`` moved inward along
+    its normal by ``depth`` metres (the pads' covers are squeezed by about that much).  A
+    sphere or an ellipsoid keeps its kind (the ellipsoid's semi-axes each shorter by
+    ``depth``: the inward offset surface to first order in ``depth`` times the curvature)."""
+    from drake_dxgrip.geometry import Ellipsoid, Sphere
+
+    if depth == 0.0:
+        return surface
+    if isinstance(surface, Sphere):
+        return Sphere(surface.r - depth)
+    if isinstance(surface, Ellipsoid):
+        return Ellipsoid(*(np.asarray(surface.semi_axes) - depth))
+    raise ScenarioError(f"execution.rolling_surface 'penetrated' needs a sphere or an "
+                        f"ellipsoid (an offset surface of {surface!r} is not implemented); "
+                        "use 'nominal'")
+
+
+def _Rz(phi) -> RotationMatrix:
+    return RotationMatrix.MakeZRotation(float(phi))
+
+
+def _penetration(surface, X_LO: RigidTransform, plant, plant_context, X_WG) -> float:
+    """The mean depth (m) by which the object's surface sinks into the two pads' covers: at the
+    lower pad, how far below its resting height the object sits; at the upper, how far its
+    top reaches beyond the upper pad's face."""
+    R = X_LO.rotation().matrix()
+    z = _Z3 @ X_LO.translation()
+    lower = resting_pose(surface, [0.0, 0.0], R).translation()[2] - z
+    X_GU = X_WG.inverse() @ plant.GetBodyByName("upper_pad").EvalPoseInWorld(plant_context)
+    top = z + _Z3 @ (R @ surface.support_point(R.T @ _Z3))
+    upper = top - X_GU.translation()[2]
+    return float(0.5 * (lower + upper))
+
+
+_Z3 = np.array([0.0, 0.0, 1.0])
+
+
+def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> ExecutionResult:
+    """Plan ``scenario.execution``'s goal on the gripper from the settled grasp, execute it in
+    the station and measure the result (see the module docstring).
+
+    Raises
+    ------
+    ScenarioError
+        An object without an analytic surface (the planner needs one), or a grasp that
+        cannot form (before simulating).
+    PlanningError
+        No plan, or a plan the gripper cannot execute (the upper contact off its pad), with
+        the numbers; raised after the settling, before the motion.
+    """
+    x = scenario.execution
+    surface = object_surface(scenario.object)
+    if surface is None:
+        raise ScenarioError(f"dxgrip execute plans on the object's analytic surface; "
+                            f"{scenario.object!r} has none (use sphere:, ellipsoid: or "
+                            "harmonics:)")
+    start = check_grasp_can_form(scenario)
+
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", MakeDxGripStation(
+        scenario, meshcat, external_task=True))
+    source = builder.AddNamedSystem("commands", PadCommandSource(x.initial_offset))
+    for port in ("offset", "pad_angles", "pad_rates"):
+        builder.Connect(source.GetOutputPort(port), station.GetInputPort(f"jaw.{port}"))
+    export_all_outputs(builder, station)
+    diagram = builder.Build()
+    diagram.set_name("dxgrip_execution")
+    simulator = make_simulator(diagram, scenario)
+    context = simulator.get_context()
+    plant = station_plant(station)
+    plant_context = plant.GetMyContextFromRoot(context)
+    watch = _GraspWatch(diagram, plant, scenario, start, stop_when_lost=True)
+    simulator.set_monitor(watch)
+    g = dxgrip_geometry()
+    obj = plant.GetBodyByName("object")
+    lower_joint = plant.GetJointByName("lower_pad_joint")
+    X_SG = RigidTransform([0.0, 0.0, g.sensor_height])
+
+    def X_WG_now() -> RigidTransform:
+        return plant.GetBodyByName("lower_ft_sensor").EvalPoseInWorld(plant_context) @ X_SG
+
+    def X_GO_now() -> tuple[RigidTransform, float]:
+        return X_WG_now().inverse() @ obj.EvalPoseInWorld(plant_context), \
+            float(lower_joint.get_angle(plant_context))
+
+    wall = time.perf_counter()
+    with _MeshcatSession(meshcat, plant, plant_context, record=False):
+        advance(simulator, x.settle_time, progress=progress)
+        failure = watch.failure(context)
+        if failure or watch.lost_at is not None:
+            raise PlanningError(f"no grasp to execute from: {failure or watch.lost_reason}")
+        X_GO_meas, phi0 = X_GO_now()
+        X_LO_meas = RigidTransform(_Rz(-phi0)) @ X_GO_meas
+        depth = _penetration(surface, X_LO_meas, plant, plant_context, X_WG_now())
+        if x.rolling_surface == "penetrated":
+            surface = effective_surface(surface, depth)
+        X_LO_start, _ = _resting_on_pad(surface, X_LO_meas)
+        X_GO_start = RigidTransform(_Rz(phi0)) @ X_LO_start
+        R_GO_goal = RollPitchYaw(np.radians(x.goal_rpy_deg)).ToRotationMatrix().matrix()
+        phi_goal = best_lower_pad_angle(X_LO_start.rotation().matrix(), R_GO_goal)
+        R_LO_goal = _Rz(-phi_goal).matrix() @ R_GO_goal
+        c_L_goal = _Rz(-phi_goal).matrix()[:2, :2] @ np.asarray(x.goal_contact, float)
+        X_LO_goal = resting_pose(surface, c_L_goal, R_LO_goal)
+        X_GO_goal = resting_pose(surface, np.asarray(x.goal_contact, float), R_GO_goal)
+        obstacles = Obstacles.from_spec(surface, ObstaclesSpec(workspace=WorkspaceSpec(
+            center=[0.0, 0.0], radius=x.lower_pad_radius)))
+        plan = plan_rolling(surface, X_LO_start, X_LO_goal, obstacles,
+                            position_tolerance=x.position_tolerance,
+                            angle_tolerance=np.radians(x.angle_tolerance_deg),
+                            settings=x.planner)
+        traj = map_plan(surface, X_LO_start, plan.plane_path, offset0=x.initial_offset,
+                        lower_pad0=phi0, upper_pad0=0.0, speed=x.max_contact_speed,
+                        step=2e-4, upper_pad_radius=x.upper_pad_radius,
+                        final_lower_pad=phi_goal)
+        traj = time_scale(traj, max_contact_speed=x.max_contact_speed)
+        phi_end = float(traj.lower_pad.vector_values(traj.times)[0][-1])
+        X_GO_planned = RigidTransform(_Rz(phi_end)) @ RigidTransform(
+            RotationMatrix(traj.kinematics.R_LO[-1]), traj.kinematics.p_LO[-1])
+        t_start = context.get_time()
+        source.set_trajectories(source.GetMyMutableContextFromRoot(context), traj, t_start)
+        kin = traj.kinematics
+        history = []
+
+        def record(t):
+            # The achieved X_LO against the plan's at the same time (a tube for closed loop).
+            k = min(int(np.searchsorted(kin.t, t - t_start)), len(kin.t) - 1)
+            X_GO, phi = X_GO_now()
+            X_LO = RigidTransform(_Rz(-phi)) @ X_GO
+            _, c = _resting_on_pad(surface, X_LO)
+            history.append((t - t_start, rotation_angle(X_LO.rotation().matrix(), kin.R_LO[k]),
+                            float(np.linalg.norm(c - kin.c_L[k, :2]))))
+            return False
+
+        advance(simulator, t_start + traj.duration + x.hold_time, chunk=0.1,
+                progress=progress, after_chunk=record)
+    wall = time.perf_counter() - wall
+    X_GO_final, phi_final = X_GO_now()
+    from drake_dxgrip.gripper import separation_and_offset
+
+    _, offset_final = separation_and_offset(
+        plant.GetJointByName("upper_crank_joint").get_angle(plant_context),
+        plant.GetJointByName("lower_crank_joint").get_angle(plant_context))
+    commanded = traj.values(traj.duration)
+    tracking = {"offset_m": float(offset_final - commanded[0]),
+                "upper_pad_rad": float(-plant.GetJointByName("upper_pad_joint").get_angle(
+                    plant_context) - commanded[1]),
+                "lower_pad_rad": float(phi_final - commanded[2])}
+    X_LO_final = RigidTransform(_Rz(-phi_final)) @ X_GO_final
+    _, c_L_final = _resting_on_pad(surface, X_LO_final)
+    c_G_final = _Rz(phi_final).matrix()[:2, :2] @ c_L_final
+    c_G_planned = _Rz(phi_end).matrix()[:2, :2] @ traj.kinematics.c_L[-1, :2]
+    phis = traj.lower_pad.vector_values(traj.times)[0]
+    return ExecutionResult(
+        X_GO_start=X_GO_start, X_GO_goal=X_GO_goal, X_GO_planned_final=X_GO_planned,
+        X_GO_final=X_GO_final,
+        error_angle=rotation_angle(X_GO_final.rotation().matrix(), R_GO_goal),
+        error_contact=float(np.linalg.norm(c_G_final - np.asarray(x.goal_contact))),
+        execution_error_angle=rotation_angle(X_GO_final.rotation().matrix(),
+                                             X_GO_planned.rotation().matrix()),
+        execution_error_contact=float(np.linalg.norm(c_G_final - c_G_planned)),
+        penetration=depth, final_tracking_error=tracking,
+        plan={"rolling_length_m": plan.rolling_length_m, "moves": plan.moves,
+              "planning_time_s": plan.planning_time_s,
+              "lower_bound_m": plan.lower_bound_m},
+        motion_time=traj.duration, final_lower_pad_angle=phi_end,
+        lower_pad_turning=float(np.abs(np.diff(phis)).sum()),
+        upper_contact_max=float(np.linalg.norm(traj.contact_on_upper_pad, axis=1).max()),
+        sim_time=context.get_time(), wall_time=wall, grasp_lost_at=watch.lost_at,
+        grasp_lost_reason=watch.lost_reason, trajectories=traj, history=history,
+        relative_spin=float(np.abs(np.diff(
+            traj.upper_pad.vector_values(traj.times)[0] - phis)).sum()))

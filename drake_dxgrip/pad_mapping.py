@@ -1,0 +1,679 @@
+"""From a rolling plan to DxGrip-II's jaw offset and pad angles (paper mode D): the mapping.
+
+Kinematics only; :mod:`drake_dxgrip.execution` plays the result in the station.
+
+Frames
+------
+``G``, the grasp frame, is fixed to the flange: origin at the centre of the lower pad's
+surface, z the lower pad's outward normal (towards the object), x the offset direction.  ``L``,
+the lower pad's surface frame, turns with the lower pad by ``phi_L`` about G's z.  The planning
+plane is L's xy-plane.  The plan fixes the object's motion relative to L, ``X_LO(t)``: rolling
+without slip or spin (MATH.md section 2).
+
+Derivation
+----------
+*The object's twist in L.*  The object's material point at the lower contact ``c`` is at rest
+(no slip) and ``omega_z = 0`` (no spin about the pad normal).  So the object's velocity field
+is a rotation about ``c``: ``v(r) = omega x (r - c)``.  The contact point moves on the plane
+with the plan's velocity ``x_dot`` and on the object with ``w_O = R_LO^T x_dot`` (the
+derivative of ``p_LO + R_LO f(u)`` with the no-slip condition).  The object's normal at the
+contact stays ``-z_L``.  Differentiating ``R_LO n_O(u(t)) = -z_L`` gives
+``omega x (-z_L) = -R_LO dN(w_O)``, where ``dN`` is the derivative of the unit normal (the
+shape operator).  So::
+
+    omega_x = -(R_LO dN(w_O))_y,   omega_y = (R_LO dN(w_O))_x,   omega_z = 0.
+
+(A sphere of radius r gives ``dN(w) = w / r`` and ``|omega| = |x_dot| / r``.)
+
+*The upper contact.*  The upper pad touches the object at ``q``, the object's support point
+along ``+z_L``.  The separation is ``q_z``: the object's width along the pad normal.
+No slip at ``q`` fixes the upper pad's in-plane velocity there::
+
+    v_U(q) = (omega x (q - c))_xy.
+
+The spin about the upper normal is free (the hard finger).
+
+*The upper pad's planar motion in L.*  The upper pad's centre in L is
+``c_U = R(-phi_L) [d, 0]``, and its angle relative to L is ``theta = phi_U - phi_L``.  For a
+chosen ``Omega = theta_dot``, rigidity gives::
+
+    c_U_dot = v_U(q) - Omega z x (q - c_U).
+
+This is the one free degree of freedom.  The contact's position on the upper pad, in the pad's
+coordinates, is ``rho = R(-theta) (q - c_U)``, and ``rho_dot = R(-theta) u`` with
+``u = q_dot - v_U(q)``: ``Omega`` cannot change how fast the contact moves on the pad, only in
+which direction (by turning the pad).  With ``Omega = 0`` the contact's path on the upper pad
+is nearly the mirror image of the plan's path on the lower pad (exactly so for a sphere, where
+``u = -x_dot``), so a plan that stays within the lower pad's disk also fits the upper pad if
+the contact starts in the right place on it.
+
+*Why turn as little as possible.*  The soft finger is not perfect: in Drake's hydroelastic
+contact the upper patch's friction drags the object when the upper pad spins relative to it,
+by about 1.5 % of that turn at up to 3 rad/s (8.5 % at 10 rad/s), while both pads turning
+together leave it in place (tests/test_execution.py).  And a turn about a contact point that
+is a little off where the model puts it rolls the object.  So the mapping turns the upper pad
+(relative to L) only where it must: :func:`map_plan` chooses one turn before the first segment
+(at rest, about the contact: it sets where the contact's path lies on the pad) and one per
+segment (in step with the rolling, ``theta = theta0 + alpha s``), all at once, minimising
+``sum alpha^2`` subject to the contact within ``upper_pad_radius`` of the pad's centre, the
+offset within ``[min_offset, max_offset]`` at every sample and, before a final turn, the
+contact far enough from the pad's centre (SLSQP on a Simpson propagation of ``rho`` with its
+exact Jacobian; then the exact pass integrates ``c_U`` by RK4 and checks).
+
+*Actuators.*  From ``c_U`` and ``theta``:
+
+- ``d = +-|c_U|`` and ``phi_L = atan2(-c_U_y, c_U_x)``, the sign chosen so that both are
+  continuous: ``d`` passes through 0 without ``phi_L`` jumping by pi;
+- ``phi_U = theta + phi_L``;
+- ``d_dot = c_U_dot . e`` and ``phi_L_dot = -(c_U_dot . e_perp) / d``, with
+  ``e = (cos phi_L, -sin phi_L)`` and ``e_perp = (sin phi_L, cos phi_L)``;
+- ``phi_U_dot = Omega + phi_L_dot``.
+
+``phi_L_dot`` grows as ``1 / d`` near a zero offset (the pad axes aligned, where ``phi_L`` is
+undetermined).  ``min_offset`` (1 mm) keeps ``c_U`` off the lower pad's axis by turning where
+it must; close to it the lower pad whirls (harmless to the object: both pads turn together,
+``Omega = 0``) and the time scaling slows the motion down to the pads' limits.
+
+*The final turn.*  A goal in G leaves the turn about the pad normal free: at the end the
+object, at rest on the lower pad, turns with it to the lower pad angle asked for while the
+upper pad spins about the upper contact (``c_U`` on a circle about ``q``, which must enclose
+L's origin).
+
+*Time.*  Every segment of the plan's polyline (the direct planner's are 1-15 mm long and
+turn by a median 22 deg at the vertices) is traversed with a smoothstep law, at rest at the
+vertices, where the direction of rolling jumps: every commanded rate is continuous.
+:func:`time_scale` then stretches or shrinks each phase (a roll or a turn) by the least
+factor that keeps the joints within the model's velocity limits and the acceleration limits,
+the contact speed and the upper pad's spin relative to the object within theirs.  Drake's
+TOPP-RA (``pydrake.multibody.optimization.Toppra``) was the first choice: on a 12 mm loop of
+13 segments it took a 5.6 s motion to 1.7 s, but it needs a path with a continuous tangent and
+this one stops and turns at every vertex, so it would be one TOPP-RA problem per phase (a few
+hundred per plan) for a timing of the same kind.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.trajectories import PiecewisePolynomial
+
+from drake_dxgrip.errors import PlanningError
+from drake_dxgrip.rolling import poses_from_states, roll_from_state, state_from_pose
+
+__all__ = ["PadTrajectories", "joint_path", "map_plan", "plan_kinematics", "time_scale"]
+
+_Z = np.array([0.0, 0.0, 1.0])
+
+
+def _perp(r):
+    """``z x r`` of planar vectors (..., 2)."""
+    return np.stack([-r[..., 1], r[..., 0]], axis=-1)
+
+
+def _rot2(a, r):
+    """``R(a) r`` of planar vectors (..., 2)."""
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([c * r[..., 0] - s * r[..., 1], s * r[..., 0] + c * r[..., 1]], axis=-1)
+
+
+@dataclass
+class PlanKinematics:
+    """The plan sampled in time (SI units, frame L): ``t`` (n,), the object's pose ``R_LO``
+    (n, 3, 3) and ``p_LO`` (n, 3), the lower contact ``c_L`` (n, 3), the upper contact
+    ``q_L`` (n, 3), the velocity ``c_dot`` (n, 3) of the lower contact point on the plane (the
+    plan's, exact), the object's angular velocity ``omega_L`` (n, 3), the material velocity
+    ``v_q`` (n, 3) of the object at ``q`` and the geometric velocity ``q_dot`` (n, 3) of the
+    upper contact point (finite differences: the steering's input only)."""
+
+    t: np.ndarray
+    R_LO: np.ndarray
+    p_LO: np.ndarray
+    c_L: np.ndarray
+    q_L: np.ndarray
+    c_dot: np.ndarray
+    omega_L: np.ndarray
+    v_q: np.ndarray
+    q_dot: np.ndarray
+
+
+def _smoothstep_samples(lengths, speed, step):
+    """Per segment, sample times and arclength fractions: smoothstep ``s = 3 tau^2 - 2
+    tau^3`` over ``T = 1.5 l / speed`` (peak contact speed ``speed``), with an odd number of
+    samples at least every ``step`` metres (so that RK4 has its midpoints)."""
+    out, t0 = [], 0.0
+    for length in lengths:
+        T = 1.5 * length / speed
+        n = 2 * max(1, int(np.ceil(length / step / 2.0)))
+        tau = np.linspace(0.0, 1.0, n + 1)
+        frac = 3.0 * tau**2 - 2.0 * tau**3
+        rate = (6.0 * tau - 6.0 * tau**2) / T  # d frac / dt
+        out.append((t0 + tau * T, frac, rate))
+        t0 += T
+    return out
+
+
+def plan_kinematics(surface, X_LO_start, plane_path, *, speed: float = 0.02,
+                    step: float = 1e-4) -> PlanKinematics:
+    """The plan's motion sampled in time (see the module docstring): the polyline
+    ``plane_path`` (n, 2) rolled from ``X_LO_start`` at up to ``speed`` m/s, sampled at least
+    every ``step`` metres of rolling."""
+    path = np.asarray(plane_path, dtype=float)
+    seg = np.diff(path, axis=0)
+    lengths = np.linalg.norm(seg, axis=1)
+    keep = lengths > 0.0
+    path = np.vstack([path[:1], path[1:][keep]])
+    seg, lengths = seg[keep], lengths[keep]
+    samples = _smoothstep_samples(lengths, speed, step)
+    dense, times, x_dot = [path[:1]], [np.zeros(1)], [np.zeros((1, 2))]
+    for i, (t, frac, rate) in enumerate(samples):
+        dense.append(path[i] + np.outer(frac[1:], seg[i]))
+        times.append(t[1:])
+        x_dot.append(np.outer(rate[1:] * lengths[i], seg[i] / lengths[i]))
+    dense, t, x_dot = np.vstack(dense), np.concatenate(times), np.vstack(x_dot)
+    start = state_from_pose(surface, X_LO_start, resting_tolerance=1e-6)
+    rolled = roll_from_state(surface, start, dense, rtol=1e-11, atol=1e-13)
+    states = rolled.states
+    charts = np.array([s.chart for s in states])
+    u = np.array([s.u for s in states])
+    x = np.array([s.x for s in states])
+    psi = np.array([s.psi for s in states])
+    R, p = poses_from_states(surface, charts, u, x, psi)
+    c = np.column_stack([x, np.zeros(len(x))])
+    omega = np.zeros((len(t), 3))
+    for k in range(len(t)):
+        geo = surface.local_geometry(int(charts[k]), u[k, 0], u[k, 1])
+        N = np.cross(geo.f_u, geo.f_v)
+        nN = np.linalg.norm(N)
+        n = N / nN
+        N_u = np.cross(geo.f_uu, geo.f_v) + np.cross(geo.f_u, geo.f_uv)
+        N_v = np.cross(geo.f_uv, geo.f_v) + np.cross(geo.f_u, geo.f_vv)
+        n_u, n_v = (N_u - n * (n @ N_u)) / nN, (N_v - n * (n @ N_v)) / nN
+        w_O = R[k].T @ np.r_[x_dot[k], 0.0]
+        F = np.column_stack([geo.f_u, geo.f_v])
+        du, dv = np.linalg.solve(F.T @ F, F.T @ w_O)
+        dN = R[k] @ (n_u * du + n_v * dv)
+        omega[k] = [-dN[1], dN[0], 0.0]
+    q = np.array([p[k] + R[k] @ surface.support_point(R[k].T @ _Z) for k in range(len(t))])
+    v_q = np.cross(omega, q - c)
+    q_dot = np.gradient(q, t, axis=0)
+    c_dot = np.column_stack([x_dot, np.zeros(len(t))])
+    return PlanKinematics(t, R, p, c, q, c_dot, omega, v_q, q_dot)
+
+
+@dataclass
+class PadTrajectories:
+    """The mapped commands: ``offset`` ``d`` (m), ``lower_pad`` ``phi_L`` and ``upper_pad``
+    ``phi_U`` (rad, about G's z) and ``separation`` (m), each a cubic Hermite
+    PiecewisePolynomial in time; at the samples ``times`` (n,): ``contact_on_upper_pad``
+    (n, 2) the upper contact in the upper pad's coordinates, ``upper_pad_centre_L`` (n, 2)
+    the upper pad's centre in L, and ``kinematics`` (the plan's motion at the same times;
+    at rest during the turns); ``phases`` the ``(first sample, last sample, kind)`` of every
+    phase, ``kind`` ``"roll"`` (a segment of the plan's polyline) or ``"turn"`` (the object at
+    rest on the lower pad, the upper pad spinning about the upper contact)."""
+
+    offset: PiecewisePolynomial
+    lower_pad: PiecewisePolynomial
+    upper_pad: PiecewisePolynomial
+    separation: PiecewisePolynomial
+    times: np.ndarray
+    contact_on_upper_pad: np.ndarray
+    upper_pad_centre_L: np.ndarray
+    kinematics: PlanKinematics
+    phases: list
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1] - self.times[0])
+
+    def values(self, t) -> np.ndarray:
+        """``(offset, upper pad, lower pad)`` at time ``t`` (held outside the time span)."""
+        t = float(np.clip(t, self.times[0], self.times[-1]))
+        return np.array([float(pp.value(t)[0, 0])
+                         for pp in (self.offset, self.upper_pad, self.lower_pad)])
+
+    def rates(self, t) -> np.ndarray:
+        """Their time derivatives at ``t`` (zero outside the time span)."""
+        if not self.times[0] <= t <= self.times[-1]:
+            return np.zeros(3)
+        return np.array([float(pp.EvalDerivative(float(t), 1)[0, 0])
+                         for pp in (self.offset, self.upper_pad, self.lower_pad)])
+
+
+def _cumulative_simpson(t, f):
+    """``int_t0^t f`` at the even samples of ``t`` (an odd number of samples; each odd one
+    the midpoint of its neighbours), by Simpson's rule: exact for cubics."""
+    h = t[2::2] - t[:-2:2]
+    inc = h[:, None] / 6.0 * (f[:-2:2] + 4.0 * f[1::2] + f[2::2])
+    return np.vstack([np.zeros((1, f.shape[1])), np.cumsum(inc, axis=0)])
+
+
+def _segment_fractions(kin: PlanKinematics, vertices):
+    """Per segment ``(a, b)`` of the plan: the arclength fraction of every sample (0 to 1)
+    and its rate (1/s)."""
+    out = []
+    for a, b in zip(vertices[:-1], vertices[1:]):
+        c = kin.c_L[a:b + 1, :2]
+        chord = c[-1] - c[0]
+        length = float(np.linalg.norm(chord))
+        frac = np.clip((c - c[0]) @ chord / length**2, 0.0, 1.0)
+        rate = np.linalg.norm(kin.c_dot[a:b + 1, :2], axis=1) / length
+        out.append((frac, rate))
+    return out
+
+
+def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, d_min,
+                d_max):
+    """The upper pad's turns relative to L: one before the first segment (at rest) and one
+    per segment (in step with the rolling), all chosen at once.
+
+    With the turns ``alpha``, the pad's angle relative to L is ``theta(t)``, the contact on
+    the pad ``rho(t) = rho0 + int R(-theta) u dt`` and the pad's centre ``c_U = q -
+    R(theta) rho``.  Minimise ``sum alpha^2`` (the object slips in spin on the lower pad by
+    about 1.5 % of the upper pad's turn: measured in the station, drake_dxgrip.execution)
+    subject to ``|rho| <= rho_max``, ``d_min <= |c_U| <= d_max`` at every sample and, for
+    the final turn, ``|rho_end| >= q_end_need``.  SLSQP from the best start turn alone (with
+    the pad not turning relative to L, the contact's path on the upper pad is nearly the
+    mirror image of the plan's: it fits if it starts in the right place).
+    """
+    from scipy.optimize import minimize
+
+    t = kin.t
+    q = kin.q_L[:, :2]
+    u = kin.q_dot[:, :2] - kin.v_q[:, :2]
+    n_seg = len(vertices) - 1
+    # theta(t) = theta0 + alpha_s + sum_{j < i} alpha_j + alpha_i frac(t): as a matrix.
+    seg_of = np.zeros(len(t), int)
+    frac_all = np.zeros(len(t))
+    for i, ((a, b), (frac, _)) in enumerate(zip(zip(vertices[:-1], vertices[1:]), fractions)):
+        seg_of[a + 1:b + 1] = i
+        frac_all[a + 1:b + 1] = frac[1:]
+    A = np.zeros((len(t), n_seg + 1))
+    A[:, 0] = 1.0
+    cols = np.arange(n_seg)[None, :]
+    A[:, 1:] = (cols < seg_of[:, None]) + (cols == seg_of[:, None]) * frac_all[:, None]
+    A[0, 1:] = 0.0
+    # Constraints at a subset of the even samples (every vertex is one).
+    even = np.arange(0, len(t), 2)
+    keep = np.unique(np.r_[np.asarray(vertices) // 2,
+                           np.linspace(0, len(even) - 1, 8 * n_seg + 1).astype(int)])
+
+    def state(alpha):
+        # Simpson's rule over sample pairs, as the exact pass's RK4: the propagation must
+        # not drift over a metre of rolling.
+        theta = theta0 + A @ alpha
+        rho = rho0 + _cumulative_simpson(t, _rot2(-theta, u))
+        c_U = q[even] - _rot2(theta[even], rho)
+        return rho, c_U
+
+    def constraints(alpha):
+        rho, c_U = state(alpha)
+        r2 = np.sum(rho[keep] ** 2, axis=1)
+        d2 = np.sum(c_U[keep] ** 2, axis=1)
+        g = [(rho_max**2 - r2) / rho_max**2, (d2 - d_min**2) / d_max**2,
+             (d_max**2 - d2) / d_max**2]
+        if q_end_need > 0.0:
+            g.append(np.atleast_1d((np.sum(rho[-1] ** 2) - q_end_need**2) / rho_max**2))
+        return np.concatenate(g)
+
+    A_even = A[even][keep]
+
+    def jacobian(alpha):
+        # d w / d alpha_j = -perp(w) A_kj (w = R(-theta) u); rho is its cumulative Simpson
+        # integral; c_U = q - R(theta) rho.
+        theta = theta0 + A @ alpha
+        w = _rot2(-theta, u)
+        dw = -_perp(w)[:, None, :] * A[:, :, None]  # (M, N + 1, 2)
+        M = dw.shape[0]
+        h = (t[2::2] - t[:-2:2])[:, None, None]
+        inc = h / 6.0 * (dw[:-2:2] + 4.0 * dw[1::2] + dw[2::2])
+        drho = np.concatenate([np.zeros((1,) + dw.shape[1:]), np.cumsum(inc, axis=0)])[keep]
+        del M
+        rho = (rho0 + _cumulative_simpson(t, w))[keep]
+        th = theta[even][keep]
+        Rrho = _rot2(th, rho)
+        c_U = q[even][keep] - Rrho
+        c, sn = np.cos(th)[:, None], np.sin(th)[:, None]
+        R_drho = np.stack([c * drho[..., 0] - sn * drho[..., 1],
+                           sn * drho[..., 0] + c * drho[..., 1]], axis=-1)
+        dc_U = -R_drho - _perp(Rrho)[:, None, :] * A_even[:, :, None]
+        J = [-2.0 * np.einsum("ki,kji->kj", rho, drho) / rho_max**2,
+             2.0 * np.einsum("ki,kji->kj", c_U, dc_U) / d_max**2]
+        J.append(-J[1])
+        if q_end_need > 0.0:
+            rho_end = rho0 + _cumulative_simpson(t, w)[-1]
+            drho_end = np.concatenate([np.zeros((1,) + dw.shape[1:]),
+                                       np.cumsum(inc, axis=0)])[-1]
+            J.append((2.0 * drho_end @ rho_end / rho_max**2)[None, :])
+        return np.vstack(J)
+
+    # The start turn alone: the smallest that satisfies everything, else the one with the
+    # largest margin (then the solve spreads turns over the segments).
+    grid = np.radians(np.arange(-180.0, 180.0, 1.0))
+    grid = grid[np.argsort(np.abs(grid), kind="stable")]
+    x0 = np.zeros(n_seg + 1)
+    margins = []
+    for a in grid:
+        x0[0] = a
+        margins.append(constraints(x0).min())
+        if margins[-1] >= 0.0:
+            return x0
+    x0[0] = grid[int(np.argmax(margins))]
+    with np.errstate(all="ignore"):
+        res = minimize(lambda x: float(x @ x), x0, jac=lambda x: 2.0 * x, method="SLSQP",
+                       constraints=[{"type": "ineq", "fun": constraints, "jac": jacobian}],
+                       options={"maxiter": 500, "ftol": 1e-10})
+    # The exact pass checks the result (and names what fails); a diverged solve gives the
+    # start turn alone.
+    return res.x if np.all(np.isfinite(res.x)) and np.abs(res.x).max() < 1e3 else x0
+
+
+def _upper_pad_centres(t, q, v_q, Omega, c_U0):
+    """The upper pad's centre at the even samples: ``c_U_dot = v_q - Omega z x (q - c_U)``
+    (no slip at the upper contact ``q``, the pad turning at ``Omega``) integrated by RK4
+    over sample pairs, each odd sample the midpoint (fourth order in the step)."""
+    Y = np.zeros((len(t[::2]), 2))
+    Y[0] = c_U0
+
+    def f(m, y):
+        return v_q[m] - Omega[m] * _perp(q[m] - y)
+
+    for j, k in enumerate(range(0, len(t) - 1, 2)):
+        h = t[k + 2] - t[k]
+        k1 = f(k, Y[j])
+        k2 = f(k + 1, Y[j] + 0.5 * h * k1)
+        k3 = f(k + 1, Y[j] + 0.5 * h * k2)
+        k4 = f(k + 2, Y[j] + h * k3)
+        Y[j + 1] = Y[j] + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return Y
+
+
+def map_plan(surface, X_LO_start, plane_path, *, offset0: float, lower_pad0: float = 0.0,
+             upper_pad0: float = 0.0, speed: float = 0.02, step: float = 1e-4,
+             turn_rate: float = 2.0, upper_pad_radius: float = 0.018,
+             min_offset: float = 0.001, max_offset: float = 0.028,
+             final_lower_pad: float | None = None) -> PadTrajectories:
+    """Map a rolling plan (its polyline ``plane_path`` in L, from ``X_LO_start``) onto the
+    gripper's offset and pad angles, from the offset ``offset0`` and pad angles
+    ``lower_pad0``, ``upper_pad0`` (see the module docstring).
+
+    Each segment of the polyline is rolled with the upper pad not turning relative to L
+    (``Omega = 0``), at up to ``speed`` m/s of contact speed (smoothstep: at rest at the
+    vertices).  At every vertex the upper pad first turns about the upper contact (the hard
+    finger's free spin; at most ``turn_rate`` rad/s) by the angle that keeps the contact on
+    the upper pad within ``upper_pad_radius`` during the next segment and the offset within
+    ``[min_offset, max_offset]`` (the lower pad's rate grows as 1 / offset near 0), leaving
+    the contact as near the pad's centre as it can; no turn where none is needed.
+
+    ``final_lower_pad`` (rad, optional) appends the *final turn*: the object, at rest on the
+    lower pad, turns with it about the pad normal until the lower pad's angle is
+    ``final_lower_pad`` (to the nearest multiple of 2 pi), the upper pad spinning about the
+    upper contact.  It changes ``R_GO`` by a rotation about G's z without any rolling.
+
+    Raises :class:`PlanningError` if the upper contact would leave the upper pad (where and
+    when), or the offset pass through 0.
+    """
+    if not offset0 > 0.0:
+        raise PlanningError(f"the initial offset must be positive (m), got {offset0!r}: at 0 "
+                            "the lower pad's angle is undetermined")
+    kin = plan_kinematics(surface, X_LO_start, plane_path, speed=speed, step=step)
+    t_all = kin.t
+    # Segment boundaries (the vertices): where the plane speed is 0.
+    speed_k = np.linalg.norm(kin.c_dot[:, :2], axis=1)
+    vertices = [0] + [k for k in range(1, len(t_all) - 1)
+                      if speed_k[k] == 0.0] + [len(t_all) - 1]
+    c_U = _rot2(-lower_pad0, np.array([offset0, 0.0]))
+    theta = upper_pad0 - lower_pad0
+    T_, C_, CD_, TH_, OM_, K_, phases = [], [], [], [], [], [], []
+    t_now = 0.0
+
+    def add(t_local, cU, cdot, th, om, idx, kind):
+        nonlocal t_now
+        n0 = sum(len(x) for x in T_)
+        T_.append(t_now + t_local)
+        C_.append(cU)
+        CD_.append(cdot)
+        TH_.append(th)
+        OM_.append(om)
+        K_.append(idx)
+        phases.append((max(n0 - 1, 0), n0 + len(t_local) - 1, kind))
+        t_now = float(T_[-1][-1])
+
+    def turn(alpha, k, q0):
+        nonlocal c_U, theta
+        T = 1.5 * abs(alpha) / turn_rate
+        r0 = c_U - q0
+        n = 2 * max(1, int(np.ceil(abs(alpha) * max(np.linalg.norm(r0), 1e-3) / step / 2.0)))
+        tau = np.linspace(0.0, 1.0, n + 1)[1:]
+        a = alpha * (3.0 * tau**2 - 2.0 * tau**3)
+        om = alpha * (6.0 * tau - 6.0 * tau**2) / T
+        cU = q0 + np.stack([np.cos(a) * r0[0] - np.sin(a) * r0[1],
+                            np.sin(a) * r0[0] + np.cos(a) * r0[1]], axis=-1)
+        add(tau * T, cU, om[:, None] * _perp(cU - q0), theta + a, om,
+            np.full(len(tau), k), "turn")
+        c_U, theta = cU[-1].copy(), float(theta + alpha)
+
+    add(np.zeros(1), c_U[None], np.zeros((1, 2)), np.array([theta]), np.zeros(1),
+        np.zeros(1, int), "start")
+    phases.clear()
+    fractions = _segment_fractions(kin, vertices)
+    need = (np.linalg.norm(kin.q_L[-1, :2]) + 0.003) if final_lower_pad is not None else 0.0
+    alphas = _plan_turns(kin, vertices, fractions, _rot2(-theta, kin.q_L[0, :2] - c_U), theta,
+                         need, rho_max=0.97 * upper_pad_radius, d_min=min_offset,
+                         d_max=max_offset)
+    if abs(alphas[0]) > np.radians(0.1):
+        turn(float(alphas[0]), 0, kin.q_L[0, :2])
+    for (a, b), (frac, rate), alpha in zip(zip(vertices[:-1], vertices[1:]), fractions,
+                                           alphas[1:]):
+        idx = np.arange(a, b + 1)
+        q, v_q, t_seg = kin.q_L[idx, :2], kin.v_q[idx, :2], t_all[idx]
+        ev = slice(None, None, 2)
+        Om = alpha * rate
+        Y = _upper_pad_centres(t_seg, q, v_q, Om, c_U)
+        cdot = v_q[ev] - Om[ev, None] * _perp(q[ev] - Y)
+        add(t_seg[ev][1:] - t_seg[0], Y[1:], cdot[1:], theta + alpha * frac[ev][1:],
+            Om[ev][1:], idx[ev][1:], "roll")
+        c_U, theta = Y[-1].copy(), float(theta + alpha)
+    if final_lower_pad is not None:
+        q0 = kin.q_L[-1, :2]
+        d, phi = _offset_and_lower_pad(np.vstack(C_), lower_pad0)
+        alpha = _final_turn(q0, c_U, phi[-1], float(final_lower_pad), np.sign(d[-1]))
+        if abs(alpha) > 1e-9:
+            turn(alpha, len(t_all) - 1, q0)
+    t = np.concatenate(T_)
+    c_U, c_dot = np.vstack(C_), np.vstack(CD_)
+    theta, Om, K = np.concatenate(TH_), np.concatenate(OM_), np.concatenate(K_)
+    kin_t = _resampled(kin, K, t)
+    d, phi = _offset_and_lower_pad(c_U, lower_pad0)
+    if np.abs(d).min() < 1e-6:
+        k = int(np.argmin(np.abs(d)))
+        raise PlanningError(f"the offset passes through 0 (|d| = {abs(d[k]):.2e} m at "
+                            f"t = {t[k]:.3g} s), where the lower pad's angle is undetermined")
+    e = np.column_stack([np.cos(phi), -np.sin(phi)])
+    e_perp = np.column_stack([np.sin(phi), np.cos(phi)])
+    d_dot = np.sum(c_dot * e, axis=1)
+    phi_dot = -np.sum(c_dot * e_perp, axis=1) / d
+    rho = _rot2(-theta, kin_t.q_L[:, :2] - c_U)
+    far = np.linalg.norm(rho, axis=1)
+    if far.max() > upper_pad_radius:
+        k = int(np.argmax(far))
+        raise PlanningError(
+            f"the plan needs the upper contact {far[k] * 1e3:.3g} mm from the upper pad's "
+            f"centre at t = {t[k]:.3g} s (contact at {np.round(kin_t.q_L[k, :2] * 1e3, 2).tolist()}"
+            f" mm in L), beyond its {upper_pad_radius * 1e3:.3g} mm")
+    return _trajectories(t, d, d_dot, phi, phi_dot, theta + phi, Om + phi_dot,
+                         kin_t.q_L[:, 2], kin_t.q_dot[:, 2], rho, c_U, kin_t, phases)
+
+
+def _trajectories(t, d, d_dot, phi, phi_dot, phi_U, phi_U_dot, sep, sep_dot, rho, c_U, kin,
+                  phases):
+    def hermite(y, ydot):
+        return PiecewisePolynomial.CubicHermite(t, y[None, :], ydot[None, :])
+
+    return PadTrajectories(hermite(d, d_dot), hermite(phi, phi_dot), hermite(phi_U, phi_U_dot),
+                           hermite(sep, sep_dot), t, rho, c_U, kin, phases)
+
+
+def _resampled(kin: PlanKinematics, K, t) -> PlanKinematics:
+    """``kin`` at the sample indices ``K`` (repeated during turns, at rest there), at times
+    ``t``."""
+    rest = np.r_[True, K[1:] == K[:-1]]
+    rest[0] = False
+
+    def take(a, moving=True):
+        out = a[K].copy()
+        if moving:
+            out[rest] = 0.0
+        return out
+
+    return PlanKinematics(t, kin.R_LO[K], kin.p_LO[K], kin.c_L[K], kin.q_L[K], take(kin.c_dot),
+                          take(kin.omega_L), take(kin.v_q), take(kin.q_dot))
+
+
+def _offset_and_lower_pad(c_U, lower_pad0):
+    """The signed offset ``d`` and a continuous lower pad angle ``phi`` with
+    ``c_U = R(-phi) [d, 0]`` (rows of ``c_U``), ``phi[0]`` the start (``lower_pad0``):
+    ``d`` changes sign, rather than ``phi`` jumping by pi, where ``c_U`` passes through 0."""
+    d = np.hypot(c_U[:, 0], c_U[:, 1])
+    phi = np.arctan2(-c_U[:, 1], c_U[:, 0])
+    phi[0] = lower_pad0
+    for k in range(1, len(c_U)):
+        base = np.arctan2(-c_U[k, 1], c_U[k, 0])
+        m = np.round((phi[k - 1] - base) / np.pi)
+        phi[k], d[k] = base + m * np.pi, d[k] if m % 2 == 0 else -d[k]
+    return d, phi
+
+
+def _final_turn(q, c_U0, phi0, phi_goal, sign):
+    """The turn ``alpha`` of the upper pad about the upper contact ``q`` (in L, the object at
+    rest) that brings the lower pad's angle from ``phi0`` to ``phi_goal`` (mod 2 pi)."""
+    r0 = c_U0 - q
+    if np.linalg.norm(q) >= np.linalg.norm(r0) - 1e-3:
+        raise PlanningError(
+            f"cannot turn the lower pad at the end of the plan: the upper contact is "
+            f"{np.linalg.norm(q) * 1e3:.3g} mm from the lower pad's axis and the upper pad's "
+            f"centre {np.linalg.norm(r0) * 1e3:.3g} mm from the contact; turning about the "
+            "contact would take the offset through 0")
+
+    def phi_of(alpha):
+        c = q + np.stack([np.cos(alpha) * r0[0] - np.sin(alpha) * r0[1],
+                          np.sin(alpha) * r0[0] + np.cos(alpha) * r0[1]], axis=-1)
+        return np.arctan2(-c[..., 1], c[..., 0]) + (0.0 if sign > 0 else np.pi)
+
+    # The circle encloses L's origin: phi(alpha) falls by exactly 2 pi per turn of alpha.
+    alphas = np.linspace(-3.0 * np.pi, 3.0 * np.pi, 6001)
+    phis = np.unwrap(phi_of(alphas))
+    phis += phi0 - np.interp(0.0, alphas, phis)
+    goal = phi_goal + 2.0 * np.pi * np.round((phi0 - phi_goal) / (2.0 * np.pi))
+    lo = int(np.searchsorted(-phis, -goal))
+    a0, a1 = alphas[max(lo - 1, 0)], alphas[min(lo, len(alphas) - 1)]
+    from scipy.optimize import brentq
+
+    def f(alpha):
+        value = phi_of(alpha)
+        near = np.interp(alpha, alphas, phis)
+        return value + 2.0 * np.pi * np.round((near - value) / (2.0 * np.pi)) - goal
+
+    return float(brentq(f, a0, a1, xtol=1e-14)) if a0 != a1 else float(a0)
+
+
+#: Limits of the time scaling: the model's velocity limits (cranks 3 rad/s, pads 20 rad/s in
+#: models/dxgrip2.sdf) and these accelerations (rad/s^2).
+CRANK_ACCELERATION = 30.0
+PAD_ACCELERATION = 200.0
+#: The upper pad's largest spin rate relative to the object (rad/s): the object slips in spin on
+#: the lower pad by about 1.5 % of that spin at up to 3 rad/s, 8.5 % at 10 rad/s (measured in
+#: the station: tests/test_execution.py).
+RELATIVE_SPIN_RATE = 2.0
+
+
+def _gripper_plant():
+    """The gripper alone, flange welded to the world, continuous time: its six positions are
+    (upper crank, upper jaw, upper pad, lower crank, lower jaw, lower pad)."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from drake_dxgrip.gripper import MODEL_URL, PACKAGE_NAME
+    from drake_dxgrip.resources import models_root
+
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    parser.package_map().Add(PACKAGE_NAME, str(models_root()))
+    (model,) = parser.AddModels(url=MODEL_URL)
+    plant.WeldFrames(plant.world_frame(), plant.GetBodyByName("flange", model).body_frame())
+    plant.Finalize()
+    return plant
+
+
+def joint_path(traj: PadTrajectories):
+    """The gripper plant's positions at the trajectories' samples: cranks from (separation,
+    offset) (:func:`drake_dxgrip.gripper.crank_angles_for`; the separation fed forward is the
+    object's width), jaws ``-crank`` (the parallelograms), lower pad ``phi_L``, upper pad
+    ``-phi_U`` (the upper side is built turned by pi about x).  Returns ``(times, Q (6, n))``."""
+    from drake_dxgrip.gripper import crank_angles_for
+
+    times = traj.times
+    sep = traj.separation.vector_values(times)[0]
+    d = traj.offset.vector_values(times)[0]
+    Q = np.zeros((6, len(times)))
+    for k in range(len(times)):
+        q_u, q_l = crank_angles_for(float(sep[k]), float(d[k]))
+        Q[:3, k] = [q_u, -q_u, 0.0]
+        Q[3:5, k] = [q_l, -q_l]
+    Q[2] = -traj.upper_pad.vector_values(times)[0]
+    Q[5] = traj.lower_pad.vector_values(times)[0]
+    return times, Q
+
+
+def time_scale(traj: PadTrajectories, *, crank_acceleration: float = CRANK_ACCELERATION,
+               pad_acceleration: float = PAD_ACCELERATION,
+               max_contact_speed: float = 0.05,
+               relative_spin_rate: float = RELATIVE_SPIN_RATE) -> PadTrajectories:
+    """The same path, each phase (a roll or a turn, at rest at both ends) stretched or shrunk
+    in time by the least factor that keeps every joint within the model's velocity limits
+    and these acceleration limits, and the contact within ``max_contact_speed`` m/s.
+
+    Every phase keeps its smoothstep time law, so scaling its duration by ``lam`` divides
+    the joints' velocities by ``lam`` and their accelerations by ``lam**2``: the factor is
+    the largest of ``|v| / v_max`` and ``sqrt(|a| / a_max)`` over the phase's samples
+    (velocities exact from the mapping, accelerations by differences of them).  (Drake's
+    TOPP-RA needs a path with a continuous tangent; this one stops at every vertex of the
+    plan and changes direction there, so it would be one TOPP-RA problem per phase, for a
+    timing of the same smoothstep kind.)
+    """
+    plant = _gripper_plant()
+    v_max = plant.GetVelocityUpperLimits()[[0, 2, 3, 5]]
+    a_max = np.array([crank_acceleration, pad_acceleration] * 2)
+    times, Q = joint_path(traj)
+    Q = Q[[0, 2, 3, 5]]
+    Qd = np.gradient(Q, times, axis=1, edge_order=2)
+    Qdd = np.gradient(Qd, times, axis=1, edge_order=2)
+    speed = np.linalg.norm(traj.kinematics.c_dot[:, :2], axis=1)
+    new_t = np.zeros_like(times)
+    scale = np.ones_like(times)  # d t_old / d t_new on each sample's phase
+    t_new = 0.0
+    for first, last, _kind in traj.phases:
+        sl = slice(first, last + 1)
+        lam = max(np.max(np.abs(Qd[:, sl]) / v_max[:, None]),
+                  np.sqrt(np.max(np.abs(Qdd[:, sl]) / a_max[:, None])),
+                  speed[sl].max() / max_contact_speed,
+                  np.abs(Qd[1, sl] + Qd[3, sl]).max() / relative_spin_rate, 1e-6)
+        new_t[sl] = t_new + (times[sl] - times[first]) * lam
+        scale[first + 1:last + 1] = 1.0 / lam
+        t_new = float(new_t[last])
+
+    def rescaled(pp):
+        y = pp.vector_values(times)[0]
+        dy = np.array([float(pp.EvalDerivative(t, 1)[0, 0]) for t in times]) * scale
+        return y, dy
+
+    kin = traj.kinematics
+    kin = PlanKinematics(new_t, kin.R_LO, kin.p_LO, kin.c_L, kin.q_L, kin.c_dot * scale[:, None],
+                         kin.omega_L * scale[:, None], kin.v_q * scale[:, None],
+                         kin.q_dot * scale[:, None])
+    d, d_dot = rescaled(traj.offset)
+    phi, phi_dot = rescaled(traj.lower_pad)
+    phi_U, phi_U_dot = rescaled(traj.upper_pad)
+    sep, sep_dot = rescaled(traj.separation)
+    return _trajectories(new_t, d, d_dot, phi, phi_dot, phi_U, phi_U_dot, sep, sep_dot,
+                         traj.contact_on_upper_pad, traj.upper_pad_centre_L, kin, traj.phases)

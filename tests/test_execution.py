@@ -1,0 +1,172 @@
+"""Rolling plans executed by DxGrip-II (drake_dxgrip.execution): the command source, the goal's
+free turn about the pad normal, the spin slip the mapping is designed around (Drake physics
+against the soft-finger model), and whole manoeuvres in the station."""
+
+import numpy as np
+import pytest
+from drake_dxgrip.planners.sampling import rotation_angle
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.systems.analysis import Simulator
+
+from drake_dxgrip.errors import ScenarioError
+from drake_dxgrip.execution import (
+    PadCommandSource,
+    best_lower_pad_angle,
+    effective_surface,
+    run_execution,
+)
+from drake_dxgrip.geometry import Ellipsoid, Sphere
+from drake_dxgrip.pad_mapping import map_plan
+from drake_dxgrip.rolling import resting_pose
+from drake_dxgrip.runs import make_simulator
+from drake_dxgrip.scenario import load_named_station_scenario
+from drake_dxgrip.station import MakeDxGripStation, station_plant
+
+
+def test_the_command_source_holds_then_plays_then_holds():
+    surface = Ellipsoid(0.030, 0.025, 0.022)
+    X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
+    traj = map_plan(surface, X_LO, [[0.0, 0.0], [0.006, 0.0]], offset0=0.01,
+                    final_lower_pad=0.4)
+    source = PadCommandSource(0.01)
+    simulator = Simulator(source)
+    context = simulator.get_mutable_context()
+
+    def out(t):
+        context.SetTime(t)
+        return (source.GetOutputPort("offset").Eval(context),
+                source.GetOutputPort("pad_angles").Eval(context),
+                source.GetOutputPort("pad_rates").Eval(context))
+
+    offset, angles, rates = out(5.0)
+    assert offset[0] == 0.01 and np.all(angles == 0.0) and np.all(rates == 0.0)
+    source.set_trajectories(context, traj, 1.0)
+    offset, angles, rates = out(0.5)  # before the start: still held
+    assert offset[0] == 0.01 and np.all(rates == 0.0)
+    mid = 1.0 + 0.5 * traj.duration
+    offset, angles, rates = out(mid)
+    expected = traj.values(0.5 * traj.duration)
+    assert offset[0] == expected[0] and np.all(angles == expected[1:])
+    assert np.all(rates == traj.rates(0.5 * traj.duration)[1:])
+    offset, angles, rates = out(1.0 + traj.duration + 3.0)  # after: the last values, at rest
+    assert np.all(angles == traj.values(traj.duration)[1:]) and np.all(rates == 0.0)
+    assert abs(angles[1] - 0.4) < 1e-9  # the final turn's lower pad angle
+
+
+@pytest.mark.parametrize("psi, beta", [(0.5, 1.2), (-2.0, 0.3), (3.0, -1.0)])
+def test_the_lower_pad_takes_the_turn_about_the_pad_normal(psi, beta):
+    # R_GO = Rz(psi) Rx(beta) from R_LO = I: the lower pad turns by psi and the rolling is
+    # the tilt beta alone (no other phi leaves less to roll).
+    R_goal = (RotationMatrix.MakeZRotation(psi) @ RotationMatrix.MakeXRotation(beta)).matrix()
+    phi = best_lower_pad_angle(np.eye(3), R_goal)
+    assert abs((phi - psi + np.pi) % (2 * np.pi) - np.pi) < 1e-6
+    left = rotation_angle(np.eye(3), RotationMatrix.MakeZRotation(-phi).matrix() @ R_goal)
+    assert left == pytest.approx(abs(beta), abs=1e-9)
+
+
+def test_the_effective_surface_is_the_object_shrunk_by_the_depth():
+    assert effective_surface(Sphere(0.02), 5e-4).r == pytest.approx(0.0195)
+    e = effective_surface(Ellipsoid(0.03, 0.025, 0.022), 5e-4)
+    assert np.allclose(e.semi_axes, [0.0295, 0.0245, 0.0215])
+
+
+def _spin_slip(lower_turn, upper_turn, offset, duration):
+    """Turn the pads (from 0.8 s, over ``duration`` s) of the grasped ellipsoid and return
+    the object's turn relative to the lower pad about its normal (rad)."""
+    text = (f"{{task: {{times: [0.0, 0.8, {0.8 + duration}], "
+            f"offset: [{offset}, {offset}, {offset}], upper_pad: [0, 0, {upper_turn}], "
+            f"lower_pad: [0, 0, {lower_turn}]}}, duration: {1.2 + duration}}}")
+    scenario = load_named_station_scenario("explore", text)
+    diagram = MakeDxGripStation(scenario)
+    simulator = make_simulator(diagram, scenario)
+    plant = station_plant(diagram)
+    context = plant.GetMyContextFromRoot(simulator.get_context())
+
+    def yaw():
+        R = (plant.GetBodyByName("lower_pad").EvalPoseInWorld(context).rotation().inverse()
+             @ plant.GetBodyByName("object").EvalPoseInWorld(context).rotation()).matrix()
+        return np.arctan2(R[1, 0], R[0, 0])
+
+    simulator.AdvanceTo(0.79)
+    before = yaw()
+    simulator.AdvanceTo(1.2 + duration)
+    return yaw() - before
+
+
+@pytest.mark.slow
+def test_the_object_slips_in_spin_only_when_the_upper_pad_spins_relative_to_it():
+    """The soft-finger model (no spin relative to the lower pad) against Drake's hydroelastic
+    contact: with both pads turning together (coaxial) the object keeps its place on the
+    lower pad; with the lower pad turning under a still upper pad (its axis 10 mm off the
+    contact), the upper patch's friction drags the object by about 1.5 % of the
+    relative turn (the figure behind the mapping's least-turning objective and the limit on
+    the relative spin rate)."""
+    together = _spin_slip(3.0, 3.0, 0.0, 1.0)
+    assert abs(together) < 2e-3 * 3.0
+    alone = _spin_slip(3.0, 0.0, 0.01, 1.0)
+    assert -0.03 * 3.0 < alone < -0.005 * 3.0  # dragged towards the upper pad (which is still)
+
+
+def test_a_goal_contact_off_the_pad_is_refused_before_simulating():
+    with pytest.raises(ScenarioError, match=r"execution.goal_contact.*25 mm from the lower "
+                                            r"pad's centre, beyond execution.lower_pad_radius "
+                                            r"18 mm"):
+        load_named_station_scenario("execute", "execution: {goal_contact: [0.025, 0.0]}")
+
+
+def test_execute_needs_an_analytic_surface():
+    scenario = load_named_station_scenario("execute", "object: cone_sphere")
+    with pytest.raises(ScenarioError, match="analytic surface"):
+        run_execution(scenario)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("goal", [[0.0, 0.0, 60.0], [0.0, 0.0, -120.0]])
+def test_a_turn_on_the_pad_is_executed(goal):
+    """A goal mostly about the pad normal (plus whatever the settled start is off the pad's
+    centre and upright: about 9 cm of rolling to correct it): planned, mapped and executed in
+    the station with hydroelastic contact.  The plan ends within its tolerance of the goal;
+    the achieved pose, read from the plant, within 5 deg and 3 mm of it (measured 2.5-3.1 deg
+    and 1.2-1.5 mm; the execution issue's open-loop target of 3 deg / 2 mm is not met in
+    general: README, "Plans executed by DxGrip-II").  A wrong sign anywhere in the mapping
+    ends tens of degrees off."""
+    scenario = load_named_station_scenario("execute", f"execution: {{goal_rpy_deg: {goal}}}")
+    result = run_execution(scenario)
+    assert result.grasp_lost_at is None
+    R_goal = RollPitchYaw(np.radians(goal)).ToRotationMatrix().matrix()
+    assert rotation_angle(result.X_GO_planned_final.rotation().matrix(), R_goal) \
+        < np.radians(1.0 + 1e-6)
+    assert rotation_angle(result.X_GO_final.rotation().matrix(), R_goal) == \
+        pytest.approx(result.error_angle)
+    assert np.degrees(result.error_angle) < 5.0 and result.error_contact < 0.003
+    d = result.to_dict()
+    for key in ("X_GO_start", "X_GO_goal", "X_GO_planned_final", "X_GO_final"):
+        assert np.asarray(d[key]).shape == (4, 4)
+    assert d["plan"]["rolling_length_m"] > 0 and d["realtime_rate"] > 0
+    assert d["grasp_lost_at_s"] is None and len(d["history"]) > 10
+
+
+def test_execute_on_the_command_line_refuses_bad_input_before_simulating(dxgrip):
+    rc, out, err = dxgrip("execute", "--goal-contact", "0.02", "0.01", "--quiet")
+    assert rc == 2 and out == ""
+    assert "execution.goal_contact" in err and "22.4 mm from the lower pad's centre" in err
+    rc, out, err = dxgrip("execute", "--duration", "3", "--quiet")
+    assert rc == 2 and "--duration does not apply" in err
+
+
+@pytest.mark.slow
+def test_execute_on_the_command_line_reports_the_run(dxgrip):
+    import json
+
+    rc, out, err = dxgrip("execute", "--goal-rpy-deg", "0", "0", "-60", "--json", "--quiet")
+    summary = json.loads(out)
+    for key in ("X_GO_start", "X_GO_goal", "X_GO_planned_final", "X_GO_final", "error",
+                "plan", "sim_time_s", "wall_time_s", "realtime_rate", "grasp_lost_at_s"):
+        assert key in summary, key
+    angle, contact = summary["error"]["angle_deg"], summary["error"]["contact_m"]
+    # Exit 0 within the targets (3 deg, 2 mm), 1 beyond, saying by how much.
+    if angle <= 3.0 and contact <= 0.002:
+        assert rc == 0, err
+    else:
+        assert rc == 1 and f"missed the goal: {angle:.2f} deg" in err
+    assert summary["grasp_lost_at_s"] is None and angle < 5.0

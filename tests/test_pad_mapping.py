@@ -1,0 +1,184 @@
+"""The mapping from a rolling plan to DxGrip-II's offset and pad angles
+(drake_dxgrip.pad_mapping), checked against the kinematics: the object rolled between two
+planes that move as the mapped trajectories say (both contacts without slip, the lower one
+without spin) follows the plan's X_LO(t)."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+from scipy.integrate import solve_ivp
+
+from drake_dxgrip.errors import PlanningError
+from drake_dxgrip.geometry import Ellipsoid, Sphere
+from drake_dxgrip.pad_mapping import map_plan, plan_kinematics
+from drake_dxgrip.rolling import resting_pose
+
+Z = np.array([0.0, 0.0, 1.0])
+
+
+def _between_planes(surface, X_LO_start, traj, times):
+    """Integrate the object's pose from the pads' trajectories alone: the upper plane's
+    in-plane velocity at the upper contact fixes omega_x, omega_y (no slip there), the lower
+    plane fixes omega_z = 0 and the velocity field (no spin, no slip)."""
+
+    def value(pp, t, order=0):
+        return float(pp.EvalDerivative(t, order)[0, 0]) if order else float(pp.value(t)[0, 0])
+
+    def f(t, y):
+        R, p = y[:9].reshape(3, 3), y[9:]
+        c = p + R @ surface.support_point(-(R.T @ Z))
+        q = p + R @ surface.support_point(R.T @ Z)
+        d, phi_L = value(traj.offset, t), value(traj.lower_pad, t)
+        d_dot, phi_L_dot = value(traj.offset, t, 1), value(traj.lower_pad, t, 1)
+        theta_dot = value(traj.upper_pad, t, 1) - phi_L_dot
+        e = np.array([np.cos(phi_L), -np.sin(phi_L)])
+        c_U = d * e
+        c_U_dot = d_dot * e + d * phi_L_dot * np.array([-np.sin(phi_L), -np.cos(phi_L)])
+        r_U = q[:2] - c_U
+        v_U = c_U_dot + theta_dot * np.array([-r_U[1], r_U[0]])
+        r = q - c
+        omega = np.array([-v_U[1] / r[2], v_U[0] / r[2], 0.0])
+        W = np.array([[0, -omega[2], omega[1]], [omega[2], 0, -omega[0]],
+                      [-omega[1], omega[0], 0]])
+        return np.r_[(W @ R).ravel(), np.cross(omega, p - c)]
+
+    y0 = np.r_[X_LO_start.rotation().matrix().ravel(), X_LO_start.translation()]
+    sol = solve_ivp(f, (times[0], times[-1]), y0, method="DOP853", t_eval=times, rtol=1e-12,
+                    atol=1e-14, max_step=float(np.diff(times).min()))
+    assert sol.success, sol.message
+    return sol.y[:9].T.reshape(-1, 3, 3), sol.y[9:].T
+
+
+def test_sphere_angular_velocity_is_speed_over_radius():
+    sphere = Sphere(0.02)
+    X = resting_pose(sphere, [0.0, 0.0], np.eye(3))
+    kin = plan_kinematics(sphere, X, [[0.0, 0.0], [0.01, 0.0]], speed=0.02, step=5e-4)
+    assert np.abs(kin.c_dot[:, 1:]).max() == 0.0 and kin.c_dot[:, 0].max() > 0.019
+    assert np.abs(kin.omega_L[:, 1] - kin.c_dot[:, 0] / 0.02).max() < 1e-9
+    assert np.abs(kin.omega_L[:, [0, 2]]).max() < 1e-12
+    # The upper contact is the top of the sphere: the separation is its diameter.
+    assert np.abs(kin.q_L[:, 2] - 0.04).max() < 1e-12
+
+
+def _check_follows(surface, X_LO, traj, tol=1e-6):
+    R, p = _between_planes(surface, X_LO, traj, traj.times)
+    kin = traj.kinematics
+    assert np.allclose(kin.t, traj.times)
+    assert np.abs(R - kin.R_LO).max() < tol
+    assert np.abs(p - kin.p_LO).max() < tol
+    return R, p
+
+
+@pytest.mark.parametrize("final_lower_pad", [None, 0.7])
+def test_object_between_the_mapped_pads_follows_the_plan(final_lower_pad):
+    surface = Ellipsoid(0.030, 0.025, 0.022)
+    X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
+    path = [[0.0, 0.0], [0.012, 0.0], [0.018, 0.009], [0.006, 0.014], [0.0, 0.004]]
+    traj = map_plan(surface, X_LO, path, offset0=0.012, speed=0.02, step=1e-4,
+                    final_lower_pad=final_lower_pad)
+    _check_follows(surface, X_LO, traj)
+    # The separation is the object's height along the pad normal.
+    assert np.abs(traj.separation.vector_values(traj.times)[0]
+                  - traj.kinematics.q_L[:, 2]).max() < 1e-12
+    # The final turn leaves the object where the plan ends, the lower pad at the angle
+    # asked for (to a whole turn), and changes nothing else.
+    phi = traj.lower_pad.vector_values(traj.times)[0]
+    kinds = [kind for *_, kind in traj.phases]
+    if final_lower_pad is None:
+        assert kinds[-1] == "roll"
+    else:
+        assert kinds[-1] == "turn"
+        assert abs((phi[-1] - final_lower_pad + np.pi) % (2 * np.pi) - np.pi) < 1e-9
+        first, last, _ = traj.phases[-1]
+        assert np.abs(traj.kinematics.p_LO[first:last + 1] - traj.kinematics.p_LO[last]).max() \
+            == 0.0
+
+
+def _loop(radius=0.012, corners=13):
+    angles = np.linspace(0.0, 2.0 * np.pi, corners)
+    return np.column_stack([radius * np.sin(angles), radius * (1 - np.cos(angles))])
+
+
+def test_object_between_the_mapped_pads_follows_loops():
+    # Three 12 mm loops: the upper pad turns with the rolling to keep its contact on it.
+    surface = Ellipsoid(0.030, 0.025, 0.022)
+    X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
+    path = np.vstack([_loop()] + [_loop()[1:]] * 2)
+    traj = map_plan(surface, X_LO, path, offset0=0.012, step=5e-5)
+    _check_follows(surface, X_LO, traj)
+    rho = np.linalg.norm(traj.contact_on_upper_pad, axis=1)
+    assert rho.max() < 0.018
+
+
+def test_the_offset_is_kept_within_its_bounds_by_turning_the_upper_pad():
+    # The lower pad's angle is undetermined at a zero offset (its rate grows as 1 / offset).
+    # Rolled back 8.5 mm with the upper pad not turning, this grasp's offset falls from 10 to
+    # 0.6 mm; min_offset keeps the upper pad's centre off the lower pad's axis by turning the
+    # upper pad relative to the object, no more than needed (which costs spin slip).
+    surface = Ellipsoid(0.030, 0.025, 0.022)
+    X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
+    spin, closest = {}, {}
+    for min_offset in (0.0005, 0.001, 0.004):
+        traj = map_plan(surface, X_LO, [[0.0, 0.0], [-0.0085, 0.0]], offset0=0.010,
+                        min_offset=min_offset)
+        d = traj.offset.vector_values(traj.times)[0]
+        closest[min_offset] = np.abs(d).min()
+        theta = (traj.upper_pad.vector_values(traj.times)[0]
+                 - traj.lower_pad.vector_values(traj.times)[0])
+        spin[min_offset] = np.abs(np.diff(theta)).sum()
+    assert spin[0.0005] == 0.0 and closest[0.0005] < 0.001  # not needed: no turn
+    for min_offset in (0.001, 0.004):
+        assert 0.97 * min_offset < closest[min_offset] < 1.1 * min_offset  # active, held
+    assert 0.0 < spin[0.001] < spin[0.004] < 1.0
+
+
+def test_a_contact_beyond_the_upper_pad_is_refused_with_where():
+    surface = Ellipsoid(0.030, 0.025, 0.022)
+    X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
+    with pytest.raises(PlanningError, match=r"upper contact .* mm from the upper pad's centre "
+                                            r"at t = .* s .* beyond its 3 mm"):
+        map_plan(surface, X_LO, [[0.0, 0.0], [0.015, 0.0]], offset0=0.012,
+                 upper_pad_radius=0.003)
+
+
+def test_offset_must_start_positive():
+    surface = Sphere(0.02)
+    with pytest.raises(PlanningError, match="initial offset must be positive"):
+        map_plan(surface, RigidTransform([0, 0, 0.02]), [[0, 0], [0.01, 0]], offset0=0.0)
+
+
+def test_time_scaling_keeps_the_path_and_the_limits():
+    from drake_dxgrip.pad_mapping import (
+        CRANK_ACCELERATION,
+        PAD_ACCELERATION,
+        _gripper_plant,
+        joint_path,
+        time_scale,
+    )
+
+    surface = Ellipsoid(0.030, 0.025, 0.022)
+    X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
+    traj = map_plan(surface, X_LO, _loop(), offset0=0.012, step=1e-4, speed=0.01,
+                    final_lower_pad=1.0)
+    fast = time_scale(traj, max_contact_speed=0.05)
+    assert fast.duration < traj.duration
+    # The joints along the new timing, by differences of the re-sampled path, within the
+    # model's velocity limits and the acceleration limits (10 %: differences of differences).
+    times, Q = joint_path(fast)
+    dt = np.diff(times)
+    v = np.diff(Q, axis=1) / dt
+    a = np.diff(v, axis=1) / (0.5 * (dt[1:] + dt[:-1]))
+    v_max = _gripper_plant().GetVelocityUpperLimits()
+    limits = {0: CRANK_ACCELERATION, 3: CRANK_ACCELERATION, 2: PAD_ACCELERATION,
+              5: PAD_ACCELERATION}
+    ratios = []
+    for first, last, _ in fast.phases:
+        if last - first < 3:
+            continue
+        r = [np.abs(v[j, first:last]).max() / v_max[j] for j in limits]
+        r += [np.abs(a[j, first:last - 1]).max() / lim for j, lim in limits.items()]
+        ratios.append(max(r))
+    speed = np.linalg.norm(fast.kinematics.c_dot[:, :2], axis=1)
+    assert max(ratios) <= 1.10 and speed.max() <= 0.05 * (1 + 1e-9)
+    # Same path: rolled between the re-timed pads the object follows the plan.
+    _check_follows(surface, X_LO, fast, tol=1e-6)
