@@ -34,6 +34,7 @@ from pathlib import Path as _Path
 from drake_dxgrip.errors import (
     ControllerError,
     DxGripError,
+    ExecutionError,
     ExplorationError,
     GeometryError,
     GripperError,
@@ -112,6 +113,7 @@ if not any(getattr(f, "__name__", "") == "_SourceCheckoutFolders" for f in _sys.
 __all__ = [
     "ControllerError",
     "DxGripError",
+    "ExecutionError",
     "ExplorationError",
     "GeometryError",
     "GripperError",

@@ -48,6 +48,11 @@ class ExplorationError(DxGripError, ValueError):
     """Bad configuration of an exploration system or task."""
 
 
+class ExecutionError(DxGripError):
+    """A manoeuvre the gripper cannot start: no grasp to execute from (it did not form, or was
+    lost while settling); the message says what happened."""
+
+
 class ReconstructionError(DxGripError, ValueError):
     """Bad input to, or an ill-posed instance of, a shape reconstruction (too few samples or too
     little coverage for the degree, a negative regularisation, points that are not finite or

@@ -34,7 +34,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
-from drake_dxgrip.errors import PlanningError, ScenarioError
+from drake_dxgrip.errors import ExecutionError, ScenarioError
 from drake_dxgrip.gripper import dxgrip_geometry
 from drake_dxgrip.objects import object_surface
 from drake_dxgrip.pad_mapping import PadTrajectories, map_plan, time_scale
@@ -240,6 +240,8 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
     ScenarioError
         An object without an analytic surface (the planner needs one), or a grasp that
         cannot form (before simulating).
+    ExecutionError
+        No grasp to execute from (after the settling).
     PlanningError
         No plan, or a plan the gripper cannot execute (the upper contact off its pad), with
         the numbers; raised after the settling, before the motion.
@@ -280,11 +282,11 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
             float(lower_joint.get_angle(plant_context))
 
     wall = time.perf_counter()
-    with _MeshcatSession(meshcat, plant, plant_context, record=False):
+    with _MeshcatSession(meshcat, plant, plant_context):
         advance(simulator, x.settle_time, progress=progress)
         failure = watch.failure(context)
         if failure or watch.lost_at is not None:
-            raise PlanningError(f"no grasp to execute from: {failure or watch.lost_reason}")
+            raise ExecutionError(f"no grasp to execute from: {failure or watch.lost_reason}")
         X_GO_meas, phi0 = X_GO_now()
         X_LO_meas = RigidTransform(_Rz(-phi0)) @ X_GO_meas
         depth = _penetration(surface, X_LO_meas, plant, plant_context, X_WG_now())

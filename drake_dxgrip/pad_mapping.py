@@ -124,7 +124,8 @@ class PlanKinematics:
     ``q_L`` (n, 3), the velocity ``c_dot`` (n, 3) of the lower contact point on the plane (the
     plan's, exact), the object's angular velocity ``omega_L`` (n, 3), the material velocity
     ``v_q`` (n, 3) of the object at ``q`` and the geometric velocity ``q_dot`` (n, 3) of the
-    upper contact point (finite differences: the steering's input only)."""
+    upper contact point (second-order differences: the turns' optimisation and the
+    separation's rate only; the mapping's own integration uses ``v_q``)."""
 
     t: np.ndarray
     R_LO: np.ndarray
@@ -363,9 +364,19 @@ def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, 
         res = minimize(lambda x: float(x @ x), x0, jac=lambda x: 2.0 * x, method="SLSQP",
                        constraints=[{"type": "ineq", "fun": constraints, "jac": jacobian}],
                        options={"maxiter": 500, "ftol": 1e-10})
-    # The exact pass checks the result (and names what fails); a diverged solve gives the
-    # start turn alone.
-    return res.x if np.all(np.isfinite(res.x)) and np.abs(res.x).max() < 1e3 else x0
+    x = res.x if np.all(np.isfinite(res.x)) and np.abs(res.x).max() < 1e3 else x0
+    g = constraints(x)
+    if g.min() < -1e-3:
+        rho, c_U = state(x)
+        k = int(np.argmax(np.linalg.norm(rho, axis=1)))
+        raise PlanningError(
+            f"no turns of the upper pad keep its contact within {rho_max * 1e3:.3g} mm of its "
+            f"centre and the offset within [{d_min * 1e3:.3g}, {d_max * 1e3:.3g}] mm along "
+            f"this plan ({res.message}): the contact reaches "
+            f"{np.linalg.norm(rho[k]) * 1e3:.3g} mm from it at t = {t[even][k]:.3g} s, the "
+            f"offset spans {np.linalg.norm(c_U, axis=1).min() * 1e3:.3g} to "
+            f"{np.linalg.norm(c_U, axis=1).max() * 1e3:.3g} mm")
+    return x
 
 
 def _upper_pad_centres(t, q, v_q, Omega, c_U0):
@@ -397,13 +408,13 @@ def map_plan(surface, X_LO_start, plane_path, *, offset0: float, lower_pad0: flo
     gripper's offset and pad angles, from the offset ``offset0`` and pad angles
     ``lower_pad0``, ``upper_pad0`` (see the module docstring).
 
-    Each segment of the polyline is rolled with the upper pad not turning relative to L
-    (``Omega = 0``), at up to ``speed`` m/s of contact speed (smoothstep: at rest at the
-    vertices).  At every vertex the upper pad first turns about the upper contact (the hard
-    finger's free spin; at most ``turn_rate`` rad/s) by the angle that keeps the contact on
-    the upper pad within ``upper_pad_radius`` during the next segment and the offset within
-    ``[min_offset, max_offset]`` (the lower pad's rate grows as 1 / offset near 0), leaving
-    the contact as near the pad's centre as it can; no turn where none is needed.
+    Each segment of the polyline is rolled at up to ``speed`` m/s of contact speed
+    (smoothstep: at rest at the vertices).  The upper pad turns relative to L (the hard
+    finger's free spin about the upper contact) as little as keeps the contact within
+    ``upper_pad_radius`` of its centre and the offset within ``[min_offset, max_offset]``
+    (the lower pad's rate grows as 1 / offset near 0): once at rest before the first segment
+    (at ``turn_rate`` rad/s, nominally) and in step with the rolling of each segment, all the
+    turns chosen at once (module docstring).  :func:`time_scale` then times the result.
 
     ``final_lower_pad`` (rad, optional) appends the *final turn*: the object, at rest on the
     lower pad, turns with it about the pad normal until the lower pad's angle is

@@ -170,3 +170,14 @@ def test_execute_on_the_command_line_reports_the_run(dxgrip):
     else:
         assert rc == 1 and f"missed the goal: {angle:.2f} deg" in err
     assert summary["grasp_lost_at_s"] is None and angle < 5.0
+
+
+def test_no_grasp_to_execute_from_is_an_execution_error():
+    from drake_dxgrip.errors import ExecutionError
+
+    # The jaws open 5 mm wider than the object: 0.1 s of closing, more than the settling.
+    scenario = load_named_station_scenario(
+        "execute", "{grasp: {start_clearance: 0.005}, execution: {settle_time: 0.05}}")
+    with pytest.raises(ExecutionError, match="no grasp to execute from: the grasp was not "
+                                             "established"):
+        run_execution(scenario)
