@@ -35,7 +35,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
 from drake_dxgrip.errors import ExecutionError, ScenarioError
-from drake_dxgrip.gripper import dxgrip_geometry
+from drake_dxgrip.gripper import dxgrip_geometry, separation_and_offset
 from drake_dxgrip.objects import object_surface
 from drake_dxgrip.pad_mapping import PadTrajectories, map_plan, time_scale
 from drake_dxgrip.planners.obstacles import Obstacles
@@ -139,7 +139,10 @@ class ExecutionResult:
     lower_pad_turning: float = 0.0  # total |change| of the lower pad's angle, rad
     upper_contact_max: float = 0.0  # farthest upper contact from the upper pad's centre, m
     sim_time: float = 0.0
-    wall_time: float = 0.0
+    wall_time: float = 0.0  # the whole run, s
+    # Of it: simulating (settling, motion, hold), and planning, mapping and timing, s.
+    simulation_wall_time: float = 0.0
+    preparation_time: float = 0.0
     grasp_lost_at: float | None = None
     grasp_lost_reason: str = ""
     trajectories: PadTrajectories | None = None
@@ -153,7 +156,9 @@ class ExecutionResult:
 
     @property
     def realtime_rate(self) -> float:
-        return self.sim_time / self.wall_time if self.wall_time > 0 else float("nan")
+        """Simulated over simulating time (the planning excluded)."""
+        w = self.simulation_wall_time
+        return self.sim_time / w if w > 0 else float("nan")
 
     def to_dict(self) -> dict:
         def pose(X):
@@ -178,6 +183,8 @@ class ExecutionResult:
             "history": [{"t_s": round(t, 4), "angle_deg": float(np.degrees(a)),
                          "contact_m": float(c)} for t, a, c in self.history],
             "sim_time_s": self.sim_time, "wall_time_s": self.wall_time,
+            "simulation_wall_time_s": self.simulation_wall_time,
+            "preparation_time_s": self.preparation_time,
             "realtime_rate": self.realtime_rate,
             "grasp_lost_at_s": self.grasp_lost_at,
             "grasp_lost_reason": self.grasp_lost_reason,
@@ -284,6 +291,7 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
     wall = time.perf_counter()
     with _MeshcatSession(meshcat, plant, plant_context):
         advance(simulator, x.settle_time, progress=progress)
+        settled = time.perf_counter()
         failure = watch.failure(context)
         if failure or watch.lost_at is not None:
             raise ExecutionError(f"no grasp to execute from: {failure or watch.lost_reason}")
@@ -311,6 +319,7 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
                         step=2e-4, upper_pad_radius=x.upper_pad_radius,
                         final_lower_pad=phi_goal)
         traj = time_scale(traj, max_contact_speed=x.max_contact_speed)
+        planned = time.perf_counter()
         phi_end = float(traj.lower_pad.vector_values(traj.times)[0][-1])
         X_GO_planned = RigidTransform(_Rz(phi_end)) @ RigidTransform(
             RotationMatrix(traj.kinematics.R_LO[-1]), traj.kinematics.p_LO[-1])
@@ -333,8 +342,6 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
                 progress=progress, after_chunk=record)
     wall = time.perf_counter() - wall
     X_GO_final, phi_final = X_GO_now()
-    from drake_dxgrip.gripper import separation_and_offset
-
     _, offset_final = separation_and_offset(
         plant.GetJointByName("upper_crank_joint").get_angle(plant_context),
         plant.GetJointByName("lower_crank_joint").get_angle(plant_context))
@@ -363,7 +370,9 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
         motion_time=traj.duration, final_lower_pad_angle=phi_end,
         lower_pad_turning=float(np.abs(np.diff(phis)).sum()),
         upper_contact_max=float(np.linalg.norm(traj.contact_on_upper_pad, axis=1).max()),
-        sim_time=context.get_time(), wall_time=wall, grasp_lost_at=watch.lost_at,
+        sim_time=context.get_time(), wall_time=wall,
+        simulation_wall_time=wall - (planned - settled), preparation_time=planned - settled,
+        grasp_lost_at=watch.lost_at,
         grasp_lost_reason=watch.lost_reason, trajectories=traj, history=history,
         relative_spin=float(np.abs(np.diff(
             traj.upper_pad.vector_values(traj.times)[0] - phis)).sum()))

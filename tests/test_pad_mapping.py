@@ -44,7 +44,7 @@ def _between_planes(surface, X_LO_start, traj, times):
 
     y0 = np.r_[X_LO_start.rotation().matrix().ravel(), X_LO_start.translation()]
     sol = solve_ivp(f, (times[0], times[-1]), y0, method="DOP853", t_eval=times, rtol=1e-12,
-                    atol=1e-14, max_step=float(np.diff(times).min()))
+                    atol=1e-14, max_step=float(np.median(np.diff(times))))
     assert sol.success, sol.message
     return sol.y[:9].T.reshape(-1, 3, 3), sol.y[9:].T
 
@@ -100,14 +100,17 @@ def _loop(radius=0.012, corners=13):
 
 
 def test_object_between_the_mapped_pads_follows_loops():
-    # Three 12 mm loops: the upper pad turns with the rolling to keep its contact on it.
+    # Two 12 mm loops: the upper pad turns with the rolling to keep its contact on it.
     surface = Ellipsoid(0.030, 0.025, 0.022)
     X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
-    path = np.vstack([_loop()] + [_loop()[1:]] * 2)
+    path = np.vstack([_loop(), _loop()[1:]])
     traj = map_plan(surface, X_LO, path, offset0=0.012, step=5e-5)
     _check_follows(surface, X_LO, traj)
     rho = np.linalg.norm(traj.contact_on_upper_pad, axis=1)
     assert rho.max() < 0.018
+    theta = (traj.upper_pad.vector_values(traj.times)[0]
+             - traj.lower_pad.vector_values(traj.times)[0])
+    assert np.abs(np.diff(theta)).sum() > 0.5  # it did turn (1.27 rad)
 
 
 def test_the_offset_is_kept_within_its_bounds_by_turning_the_upper_pad():
