@@ -263,8 +263,8 @@ def _segment_fractions(kin: PlanKinematics, vertices):
     return out
 
 
-def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, d_min,
-                d_max):
+def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, rho_limit,
+                d_min, d_max):
     """The upper pad's turns relative to L: one before the first segment (at rest) and one
     per segment (in step with the rolling), all chosen at once.
 
@@ -365,17 +365,18 @@ def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, 
                        constraints=[{"type": "ineq", "fun": constraints, "jac": jacobian}],
                        options={"maxiter": 500, "ftol": 1e-10})
     x = res.x if np.all(np.isfinite(res.x)) and np.abs(res.x).max() < 1e3 else x0
-    g = constraints(x)
-    if g.min() < -1e-3:
-        rho, c_U = state(x)
-        k = int(np.argmax(np.linalg.norm(rho, axis=1)))
+    # The solve works with a margin (rho_max is below the pad's radius rho_limit); refuse
+    # only what the exact pass would.
+    rho, c_U = state(x)
+    far, d = np.linalg.norm(rho, axis=1), np.linalg.norm(c_U, axis=1)
+    if far.max() > rho_limit or d.min() < 0.5 * d_min or d.max() > d_max + 0.002:
+        k = int(np.argmax(far))
         raise PlanningError(
-            f"no turns of the upper pad keep its contact within {rho_max * 1e3:.3g} mm of its "
-            f"centre and the offset within [{d_min * 1e3:.3g}, {d_max * 1e3:.3g}] mm along "
-            f"this plan ({res.message}): the contact reaches "
-            f"{np.linalg.norm(rho[k]) * 1e3:.3g} mm from it at t = {t[even][k]:.3g} s, the "
-            f"offset spans {np.linalg.norm(c_U, axis=1).min() * 1e3:.3g} to "
-            f"{np.linalg.norm(c_U, axis=1).max() * 1e3:.3g} mm")
+            f"no turns of the upper pad keep its contact within {rho_limit * 1e3:.3g} mm of "
+            f"its centre and the offset within [{d_min * 1e3:.3g}, {d_max * 1e3:.3g}] mm "
+            f"along this plan ({res.message}): the contact reaches {far[k] * 1e3:.3g} mm "
+            f"from it at t = {t[even][k]:.3g} s, the offset spans {d.min() * 1e3:.3g} to "
+            f"{d.max() * 1e3:.3g} mm")
     return x
 
 
@@ -458,8 +459,7 @@ def map_plan(surface, X_LO_start, plane_path, *, offset0: float, lower_pad0: flo
         tau = np.linspace(0.0, 1.0, n + 1)[1:]
         a = alpha * (3.0 * tau**2 - 2.0 * tau**3)
         om = alpha * (6.0 * tau - 6.0 * tau**2) / T
-        cU = q0 + np.stack([np.cos(a) * r0[0] - np.sin(a) * r0[1],
-                            np.sin(a) * r0[0] + np.cos(a) * r0[1]], axis=-1)
+        cU = q0 + _rot2(a, r0)
         add(tau * T, cU, om[:, None] * _perp(cU - q0), theta + a, om,
             np.full(len(tau), k), "turn")
         c_U, theta = cU[-1].copy(), float(theta + alpha)
@@ -470,7 +470,8 @@ def map_plan(surface, X_LO_start, plane_path, *, offset0: float, lower_pad0: flo
     fractions = _segment_fractions(kin, vertices)
     need = (np.linalg.norm(kin.q_L[-1, :2]) + 0.003) if final_lower_pad is not None else 0.0
     alphas = _plan_turns(kin, vertices, fractions, _rot2(-theta, kin.q_L[0, :2] - c_U), theta,
-                         need, rho_max=0.97 * upper_pad_radius, d_min=min_offset,
+                         need, rho_max=0.97 * upper_pad_radius,
+                         rho_limit=upper_pad_radius, d_min=min_offset,
                          d_max=max_offset)
     if abs(alphas[0]) > np.radians(0.1):
         turn(float(alphas[0]), 0, kin.q_L[0, :2])
@@ -567,8 +568,7 @@ def _final_turn(q, c_U0, phi0, phi_goal, sign):
             "contact would take the offset through 0")
 
     def phi_of(alpha):
-        c = q + np.stack([np.cos(alpha) * r0[0] - np.sin(alpha) * r0[1],
-                          np.sin(alpha) * r0[0] + np.cos(alpha) * r0[1]], axis=-1)
+        c = q + _rot2(alpha, r0)
         return np.arctan2(-c[..., 1], c[..., 0]) + (0.0 if sign > 0 else np.pi)
 
     # The circle encloses L's origin: phi(alpha) falls by exactly 2 pi per turn of alpha.

@@ -141,7 +141,7 @@ def test_a_contact_beyond_the_upper_pad_is_refused_with_where():
     surface = Ellipsoid(0.030, 0.025, 0.022)
     X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
     with pytest.raises(PlanningError, match=r"no turns of the upper pad keep its contact "
-                                            r"within 2.91 mm of its centre .* the contact "
+                                            r"within 3 mm of its centre .* the contact "
                                             r"reaches \d+(\.\d+)? mm from it at t = "):
         map_plan(surface, X_LO, [[0.0, 0.0], [0.015, 0.0]], offset0=0.012,
                  upper_pad_radius=0.003)
