@@ -324,13 +324,12 @@ def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, 
         # integral; c_U = q - R(theta) rho.
         theta = theta0 + A @ alpha
         w = _rot2(-theta, u)
-        dw = -_perp(w)[:, None, :] * A[:, :, None]  # (M, N + 1, 2)
-        M = dw.shape[0]
+        dw = -_perp(w)[:, None, :] * A[:, :, None]  # (samples, N + 1, 2)
         h = (t[2::2] - t[:-2:2])[:, None, None]
         inc = h / 6.0 * (dw[:-2:2] + 4.0 * dw[1::2] + dw[2::2])
-        drho = np.concatenate([np.zeros((1,) + dw.shape[1:]), np.cumsum(inc, axis=0)])[keep]
-        del M
-        rho = (rho0 + _cumulative_simpson(t, w))[keep]
+        drho_all = np.concatenate([np.zeros((1,) + dw.shape[1:]), np.cumsum(inc, axis=0)])
+        rho_all = rho0 + _cumulative_simpson(t, w)
+        drho, rho = drho_all[keep], rho_all[keep]
         th = theta[even][keep]
         Rrho = _rot2(th, rho)
         c_U = q[even][keep] - Rrho
@@ -342,10 +341,7 @@ def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, 
              2.0 * np.einsum("ki,kji->kj", c_U, dc_U) / d_max**2]
         J.append(-J[1])
         if q_end_need > 0.0:
-            rho_end = rho0 + _cumulative_simpson(t, w)[-1]
-            drho_end = np.concatenate([np.zeros((1,) + dw.shape[1:]),
-                                       np.cumsum(inc, axis=0)])[-1]
-            J.append((2.0 * drho_end @ rho_end / rho_max**2)[None, :])
+            J.append((2.0 * drho_all[-1] @ rho_all[-1] / rho_max**2)[None, :])
         return np.vstack(J)
 
     # The start turn alone: the smallest that satisfies everything, else the one with the
@@ -529,13 +525,11 @@ def _trajectories(t, d, d_dot, phi, phi_dot, phi_U, phi_U_dot, sep, sep_dot, rho
 def _resampled(kin: PlanKinematics, K, t) -> PlanKinematics:
     """``kin`` at the sample indices ``K`` (repeated during turns, at rest there), at times
     ``t``."""
-    rest = np.r_[True, K[1:] == K[:-1]]
-    rest[0] = False
+    rest = np.r_[False, K[1:] == K[:-1]]
 
-    def take(a, moving=True):
+    def take(a):
         out = a[K].copy()
-        if moving:
-            out[rest] = 0.0
+        out[rest] = 0.0
         return out
 
     return PlanKinematics(t, kin.R_LO[K], kin.p_LO[K], kin.c_L[K], kin.q_L[K], take(kin.c_dot),
