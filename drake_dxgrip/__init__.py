@@ -8,12 +8,14 @@ Layers, lowest first; a module imports only from its own layer and the ones belo
    :mod:`~drake_dxgrip.outputs` (output files: paths checked before the work, atomic writes);
 1. :mod:`~drake_dxgrip.geometry` (surfaces, charts, geodesics, harmonics, the Fibonacci lattice,
    rotation helpers), :mod:`~drake_dxgrip.rolling` (rolling without slip or spin, the
-   two-contact angular velocity), :mod:`~drake_dxgrip.objects` (the object language: a spec
-   to a surface or a mesh);
+   two-contact angular velocity), :mod:`~drake_dxgrip.rim_rolling` (paper mode C: a flat part
+   moved by the pads' rims), :mod:`~drake_dxgrip.objects` (the object language: a spec to a
+   surface or a mesh);
 2. :mod:`drake_dxgrip.planners` (rolling planners; the repository's ``planners/`` folder) and
    :mod:`~drake_dxgrip.reconstruction` (the spherical-harmonic fit, coverage, evaluation);
 3. the models in Drake: :mod:`~drake_dxgrip.gripper` (DxGrip-II, ``AddDxGrip``, its
-   kinematics), :mod:`~drake_dxgrip.object_models` (object model files, ``AddObject``) and
+   kinematics), :mod:`~drake_dxgrip.object_models` (object model files, ``AddObject``),
+   :mod:`~drake_dxgrip.conveyor` (mode C's conveyor and flat part) and
    :mod:`~drake_dxgrip.pad_mapping` (a rolling plan mapped onto the jaw offset and the pad
    angles, timed under the joints' limits);
 4. :mod:`~drake_dxgrip.systems`: LeafSystems, one concept a module (controllers, sensors, jaw
@@ -22,7 +24,8 @@ Layers, lowest first; a module imports only from its own layer and the ones belo
    (the Diagram builders);
 6. :mod:`~drake_dxgrip.runs`: the only place a ``Simulator`` is made (simulate, measure a
    roll, explore), :mod:`~drake_dxgrip.execution` (a plan executed by the gripper, on the
-   runs' simulator and grasp watch) and :mod:`~drake_dxgrip.visualization` (Meshcat on
+   runs' simulator and grasp watch), :mod:`~drake_dxgrip.non_grasping` (a mode C run against
+   the rim kinematics) and :mod:`~drake_dxgrip.visualization` (Meshcat on
    localhost, framing);
 7. :mod:`~drake_dxgrip.cli`, :mod:`~drake_dxgrip.console` (progress, summaries),
    :mod:`~drake_dxgrip.demo`, :mod:`~drake_dxgrip.plotting` and the notebooks.

@@ -9,10 +9,14 @@ Subcommands:
   merged over the scenario).
 - ``dxgrip simulate [SCENARIO.yaml] [--scenario NAME]``: simulate the DxGrip-II station
   (``--object SPEC``, ``--duration``, ``--meshcat`` on localhost, ``--meshcat-host HOST``,
-  ``--wait``, ``--html out.html``, ``--json``).
+  ``--wait``, ``--html out.html``, ``--json``); a scenario with a ``conveyor`` is paper mode C
+  (the pads' rims move a flat part; measured against the rim kinematics).
 - ``dxgrip explore [SCENARIO.yaml] [--scenario explore|explore_tactile|NAME]``: roll an object
   between the pads, estimate its pose, fit its shape (``--out recon.npz``, ``--mesh
   recon.obj``, ``--plot``, ``--html``, ``--json``: samples, coverage, accuracy, pose drift).
+- ``dxgrip execute [--scenario NAME] [--goal-rpy-deg R P Y] [--goal-contact X Y]``: plan a
+  rolling manoeuvre on the gripper, map it onto the jaws and pads and execute it in the station
+  (``--json``, ``--html``, ``--plot``: planned against achieved).
 - ``dxgrip scenarios``: the named scenarios of every kind, the command each is made for and a
   one-line description (the first sentence of the YAML comment above its entry).
 - ``dxgrip --version``: the versions of dxgrip and of Drake.
@@ -270,15 +274,21 @@ def _wait(args, meshcat) -> None:
         wait_for_user(meshcat)
 
 
-def _with_progress(args, desc: str, run, scenario, meshcat):
-    """``run(scenario, meshcat=..., progress=...)`` with a progress bar of simulated time
-    (none with --quiet)."""
+def _with_progress(args, desc: str, run, scenario, meshcat, **kw):
+    """``run(scenario, meshcat=..., progress=..., **kw)`` with a progress bar of simulated
+    time (none with --quiet)."""
     bar = Progress(enabled=not args.quiet, desc=desc)
     try:
         return run(scenario, meshcat=meshcat, progress=lambda t, total: bar(
-            t, total, f"t = {t:.1f} s of {total:.1f} s"))
+            t, total, f"t = {t:.2f} s of {total:.2f} s"), **kw)
     finally:
         bar.close()
+
+
+def _write_html(outputs, meshcat) -> None:
+    """--html: the Meshcat scene (and its recording) as one self-contained file."""
+    if meshcat is not None:
+        outputs.write("--html", lambda p: p.write_text(meshcat.StaticHtml(), encoding="utf-8"))
 
 
 def _explore(args) -> int:
@@ -293,8 +303,7 @@ def _explore(args) -> int:
     result = _with_progress(args, "explore", run_exploration, scenario, meshcat)
     if meshcat is not None and result.fit is not None and result.X_WE is not None:
         show_reconstruction(meshcat, result)
-    if meshcat is not None:
-        outputs.write("--html", lambda p: p.write_text(meshcat.StaticHtml(), encoding="utf-8"))
+    _write_html(outputs, meshcat)
     if result.fit is not None:
         outputs.write("--out", lambda p: save_reconstruction(p, result, scenario))
         if result.X_OE is not None:
@@ -344,6 +353,8 @@ def _execute(args) -> int:
     import numpy as np
 
     from drake_dxgrip.execution import run_execution
+    from drake_dxgrip.gripper import dxgrip_geometry
+    from drake_dxgrip.plotting import plot_execution
     from drake_dxgrip.scenario import validate_station_scenario
 
     if args.duration is not None:
@@ -357,14 +368,18 @@ def _execute(args) -> int:
         scenario = dataclasses.replace(scenario, execution=dataclasses.replace(
             scenario.execution, **goal))
         _load_scenario(args.command, lambda: validate_station_scenario(scenario))
-    outputs = _check_outputs(args, [("--html", args.html, "html")],
+    outputs = _check_outputs(args, [("--html", args.html, "html"), ("--plot", args.plot, "png")],
                              scenario_file=args.scenario_file, object_spec=scenario.object)
     meshcat = _meshcat(args)
     result = _with_progress(args, "execute", run_execution, scenario, meshcat)
-    if meshcat is not None:
-        outputs.write("--html", lambda p: p.write_text(meshcat.StaticHtml(), encoding="utf-8"))
+    _write_html(outputs, meshcat)
+    x = scenario.execution
+    outputs.write("--plot", lambda p: plot_execution(
+        result, p, goal_contact=x.goal_contact, pad_radius=dxgrip_geometry().pad_radius,
+        contact_radius=x.lower_pad_radius))
     summary = {"scenario": args.scenario_file or args.scenario or "execute",
-               "object": scenario.object, **result.to_dict(), "html": outputs.path("--html")}
+               "object": scenario.object, **result.to_dict(), "html": outputs.path("--html"),
+               "plot": outputs.path("--plot")}
     if args.json:
         print(json_text(summary))
     else:
@@ -376,7 +391,8 @@ def _execute(args) -> int:
               f"{p['rolling_length_m']:.3f} m of rolling in {p['planning_time_s']:.1f} s, "
               f"motion {summary['motion_time_s']:.1f} s (lower pad turned "
               f"{summary['lower_pad_turning_rad']:.1f} rad), {summary['sim_time_s']:.1f} s "
-              f"simulated at {summary['realtime_rate']:.2f}x real time")
+              f"simulated at {summary['realtime_rate']:.2f}x real time"
+              + "".join(f"; wrote {path}" for path in (summary["html"], summary["plot"]) if path))
     _wait(args, meshcat)
     if result.grasp_lost_at is not None:
         print(f"dxgrip execute: the grasp was lost at t = {result.grasp_lost_at:.3f} s "
@@ -401,15 +417,11 @@ def _simulate(args) -> int:
                              scenario_file=args.scenario_file,
                              object_spec=scenario.object)
     meshcat = _meshcat(args)
-    progress = Progress(enabled=not args.quiet, desc="simulate")
-    try:
-        result = simulate(scenario, meshcat, record=bool(args.html or args.wait),
-                          progress=lambda t, total:
-                          progress(t, total, f"t = {t:.2f} s of {total:.2f} s"))
-    finally:
-        progress.close()
-    if meshcat is not None:
-        outputs.write("--html", lambda p: p.write_text(meshcat.StaticHtml(), encoding="utf-8"))
+    if scenario.conveyor is not None:
+        return _simulate_non_grasping(args, scenario, outputs, meshcat)
+    result = _with_progress(args, "simulate", simulate, scenario, meshcat,
+                            record=bool(args.html or args.wait))
+    _write_html(outputs, meshcat)
     summary = {
         "scenario": args.scenario_file or args.scenario or "Defaults",
         "object": scenario.object,
@@ -439,6 +451,41 @@ def _simulate(args) -> int:
               + f"; the object moved {moved * 1e3:.1f} mm"
               + (f"; wrote {outputs.path('--html')}" if outputs.path("--html") else ""))
     rc = _output_status(outputs, _simulate_grasp_exit_code(result))
+    _wait(args, meshcat)
+    return rc
+
+
+def _simulate_non_grasping(args, scenario, outputs, meshcat) -> int:
+    """``dxgrip simulate`` of a scenario with a conveyor (paper mode C)."""
+    import math
+
+    from drake_dxgrip.non_grasping import run_non_grasping
+
+    result = _with_progress(args, "simulate", run_non_grasping, scenario, meshcat,
+                            record=bool(args.html or args.wait))
+    _write_html(outputs, meshcat)
+    summary = {"scenario": args.scenario_file or args.scenario, "part": scenario.conveyor.part,
+               **result.to_dict(), "html": outputs.path("--html")}
+    if args.json:
+        print(json_text(summary))
+    else:
+        moved, turned = result.displacement, result.rotation
+        rel_p, rel_a = result.relative_errors()
+
+        def percent(x):
+            return "" if math.isnan(x) else f" ({100 * x:.1f} %)"
+
+        print(f"simulated {result.sim_time:.2f} s in {result.wall_time:.2f} s "
+              f"({result.realtime_rate:.2f}x real time); mode C, {scenario.conveyor.part} "
+              f"pressed with {result.press_force:.2f} N on rims of {result.rim_radius * 1e3:.2f}"
+              f" mm: moved {moved[0] * 1e3:.2f} mm and turned {math.degrees(turned[0]):.2f} deg"
+              f" (rim kinematics: {moved[1] * 1e3:.2f} mm, {math.degrees(turned[1]):.2f} deg); "
+              f"off by {result.position_error * 1e3:.3f} mm{percent(rel_p)} and "
+              f"{math.degrees(result.angle_error):.3f} deg{percent(rel_a)}"
+              + (f"; wrote {outputs.path('--html')}" if outputs.path("--html") else ""))
+    if result.lost_at is not None:
+        print(f"dxgrip simulate: {result.lost_reason}; the run stopped there", file=sys.stderr)
+    rc = _output_status(outputs, 1 if result.lost_at is not None else 0)
     _wait(args, meshcat)
     return rc
 
@@ -649,6 +696,8 @@ def build_parser() -> argparse.ArgumentParser:
     exe.add_argument("--goal-contact", nargs=2, type=float, metavar=("X", "Y"),
                      help="the goal contact point on the lower pad, in G (m; default its "
                           "centre)")
+    exe.add_argument("--plot", metavar="PNG", help="draw planned against achieved: the lower "
+                                                   "contact on the pad, the joints, the error")
     exe.set_defaults(func=_execute)
     scenarios = sub.add_parser("scenarios", help="list the named scenarios of every kind and "
                                                  "the commands that take them")

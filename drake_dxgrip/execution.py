@@ -117,6 +117,12 @@ def best_lower_pad_angle(R_LO_start, R_GO_goal) -> float:
     return float((res.x + np.pi) % (2.0 * np.pi) - np.pi)
 
 
+#: The columns of :attr:`ExecutionResult.trace`.
+TRACE_COLUMNS = ("t", "contact_x", "contact_y", "planned_contact_x", "planned_contact_y",
+                 "offset", "lower_pad", "upper_pad", "commanded_offset", "commanded_lower_pad",
+                 "commanded_upper_pad")
+
+
 @dataclass(kw_only=True)
 class ExecutionResult:
     """A manoeuvre planned on the gripper and executed (SI units; poses ``X_GO`` as
@@ -153,6 +159,10 @@ class ExecutionResult:
     penetration: float = 0.0  # the pads' covers squeezed by this much at the start, m
     # Achieved minus commanded offset (m) and pad angles (rad) at the end.
     final_tracking_error: dict = field(default_factory=dict)
+    # Every 0.1 s of the motion, the columns TRACE_COLUMNS: the lower contact in G achieved
+    # and planned (m), the offset (m) and the pad angles about G's z (rad) achieved and
+    # commanded.
+    trace: np.ndarray = field(default_factory=lambda: np.zeros((0, len(TRACE_COLUMNS))))
 
     @property
     def realtime_rate(self) -> float:
@@ -284,6 +294,14 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
     def X_WG_now() -> RigidTransform:
         return plant.GetBodyByName("lower_ft_sensor").EvalPoseInWorld(plant_context) @ X_SG
 
+    def _offset_now() -> float:
+        return float(separation_and_offset(
+            plant.GetJointByName("upper_crank_joint").get_angle(plant_context),
+            plant.GetJointByName("lower_crank_joint").get_angle(plant_context))[1])
+
+    def _upper_pad_now() -> float:  # about G's z: the upper joint's axis is reversed
+        return -float(plant.GetJointByName("upper_pad_joint").get_angle(plant_context))
+
     def X_GO_now() -> tuple[RigidTransform, float]:
         return X_WG_now().inverse() @ obj.EvalPoseInWorld(plant_context), \
             float(lower_joint.get_angle(plant_context))
@@ -326,7 +344,7 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
         t_start = context.get_time()
         source.set_trajectories(source.GetMyMutableContextFromRoot(context), traj, t_start)
         kin = traj.kinematics
-        history = []
+        history, trace = [], []
 
         def record(t):
             # The achieved X_LO against the plan's at the same time (a tube for closed loop).
@@ -336,19 +354,20 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
             _, c = _resting_on_pad(surface, X_LO)
             history.append((t - t_start, rotation_angle(X_LO.rotation().matrix(), kin.R_LO[k]),
                             float(np.linalg.norm(c - kin.c_L[k, :2]))))
+            # Both contacts in G, and the joints, achieved and planned.
+            offset, upper_c, phi_c = traj.values(min(t - t_start, traj.duration))
+            trace.append([t - t_start, *(_Rz(phi).matrix()[:2, :2] @ c),
+                          *(_Rz(phi_c).matrix()[:2, :2] @ kin.c_L[k, :2]),
+                          _offset_now(), phi, _upper_pad_now(), offset, phi_c, upper_c])
             return False
 
         advance(simulator, t_start + traj.duration + x.hold_time, chunk=0.1,
                 progress=progress, after_chunk=record)
     wall = time.perf_counter() - wall
     X_GO_final, phi_final = X_GO_now()
-    _, offset_final = separation_and_offset(
-        plant.GetJointByName("upper_crank_joint").get_angle(plant_context),
-        plant.GetJointByName("lower_crank_joint").get_angle(plant_context))
     commanded = traj.values(traj.duration)
-    tracking = {"offset_m": float(offset_final - commanded[0]),
-                "upper_pad_rad": float(-plant.GetJointByName("upper_pad_joint").get_angle(
-                    plant_context) - commanded[1]),
+    tracking = {"offset_m": float(_offset_now() - commanded[0]),
+                "upper_pad_rad": float(_upper_pad_now() - commanded[1]),
                 "lower_pad_rad": float(phi_final - commanded[2])}
     X_LO_final = RigidTransform(_Rz(-phi_final)) @ X_GO_final
     _, c_L_final = _resting_on_pad(surface, X_LO_final)
@@ -374,5 +393,6 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
         simulation_wall_time=wall - (planned - settled), preparation_time=planned - settled,
         grasp_lost_at=watch.lost_at,
         grasp_lost_reason=watch.lost_reason, trajectories=traj, history=history,
+        trace=np.asarray(trace, float).reshape(-1, len(TRACE_COLUMNS)),
         relative_spin=float(np.abs(np.diff(
             traj.upper_pad.vector_values(traj.times)[0] - phis)).sum()))

@@ -164,13 +164,9 @@ def write_object_sdf(spec, directory, *, mass: float = 0.1, hydroelastic_modulus
     spec = _as_spec(spec)
     if not _MODEL_NAME.match(model_name):
         raise ObjectModelError(f"model name {model_name!r} must be an identifier")
-    for name, value, positive in (("hydroelastic modulus (Pa)", hydroelastic_modulus, True),
-                                  ("Hunt-Crossley dissipation (s/m)", dissipation, False),
-                                  ("friction coefficient mu", mu, False)):
-        value = float(value)
-        if not math.isfinite(value) or value < 0.0 or (positive and value == 0.0):
-            raise ObjectModelError(
-                f"{name} must be {'positive' if positive else 'non-negative'}, got {value!r}")
+    check_model_parameters((("hydroelastic modulus (Pa)", hydroelastic_modulus, True),
+                            ("Hunt-Crossley dissipation (s/m)", dissipation, False),
+                            ("friction coefficient mu", mu, False)))
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     if spec.kind in ("sphere", "ellipsoid"):
@@ -239,6 +235,16 @@ def write_object_sdf(spec, directory, *, mass: float = 0.1, hydroelastic_modulus
     path = directory / f"{model_name}.sdf"
     path.write_text(sdf)
     return path
+
+
+def check_model_parameters(items) -> None:
+    """Raise an :class:`ObjectModelError` for the first ``(name, value, positive)`` whose value
+    is not finite, is negative, or (``positive``) is zero; the message names it."""
+    for name, value, positive in items:
+        value = float(value)
+        if not math.isfinite(value) or value < 0.0 or (positive and value == 0.0):
+            raise ObjectModelError(
+                f"{name} must be {'positive' if positive else 'non-negative'}, got {value!r}")
 
 
 def _f(x) -> str:

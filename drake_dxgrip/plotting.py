@@ -8,6 +8,9 @@
   goal: ``dxgrip plan --plot``.
 - :func:`plot_reconstruction`: an exploration's samples coloured by time, and maps of the fit's
   radial error and posterior standard deviation: ``dxgrip explore --plot``.
+- :func:`plot_execution`: a plan executed by the gripper, planned against achieved: the lower
+  contact's path on the lower pad, the joints, and the pose's distance from the plan:
+  ``dxgrip execute --plot``.
 
 Every function returns the :class:`matplotlib.figure.Figure` and writes it to ``path_png``
 unless that is None.  Lengths are in metres unless an axis label says otherwise.
@@ -343,5 +346,82 @@ def plot_reconstruction(result, object_spec, path_png=None):
         ax.set_xlabel("azimuth in O (deg)")
         ax.set_ylabel("elevation in O (deg)")
         ax.set_title(title)
+    fig.tight_layout()
+    return _save(fig, path_png)
+
+
+def plot_execution(result, path_png=None, *, goal_contact=None, pad_radius: float = 0.022,
+                   contact_radius: float | None = None):
+    """A plan executed by the gripper, planned (dashed) against achieved (solid), over the
+    motion: the lower contact's path on the lower pad in the grasp frame G (the pad's cover and
+    the contact's allowed disk drawn, the start, the goal and the end marked), the jaw offset
+    and the two pad angles, and the object's distance from the plan's ``X_LO(t)`` (angle and
+    contact).
+
+    Parameters
+    ----------
+    result : drake_dxgrip.execution.ExecutionResult
+        With its ``trace`` (every 0.1 s of the motion).
+    path_png : str or Path, optional
+        Where to write the PNG (not written if None).
+    goal_contact : (2,) float, optional
+        The goal contact point in G (m), marked.
+    pad_radius : float
+        The lower pad's radius (m).
+    contact_radius : float, optional
+        The radius the contact was planned within (m), drawn dashed.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.figure import Figure
+
+    from drake_dxgrip.execution import TRACE_COLUMNS
+
+    trace = {name: np.asarray(result.trace, float).reshape(-1, len(TRACE_COLUMNS))[:, k]
+             for k, name in enumerate(TRACE_COLUMNS)}
+    t = trace["t"]
+    fig = Figure(figsize=(16, 4.8))
+    ax = fig.add_subplot(1, 3, 1)
+    circle = np.linspace(0.0, 2.0 * np.pi, 181)
+    ax.plot(1e3 * pad_radius * np.cos(circle), 1e3 * pad_radius * np.sin(circle), "k-", lw=1,
+            label="lower pad")
+    if contact_radius is not None:
+        ax.plot(1e3 * contact_radius * np.cos(circle), 1e3 * contact_radius * np.sin(circle),
+                "k:", lw=1, label="planned within")
+    ax.plot(1e3 * trace["planned_contact_x"], 1e3 * trace["planned_contact_y"], "--",
+            color="tab:blue", label="planned")
+    ax.plot(1e3 * trace["contact_x"], 1e3 * trace["contact_y"], "-", color="tab:orange",
+            label="achieved")
+    if len(t):
+        ax.plot(1e3 * trace["contact_x"][0], 1e3 * trace["contact_y"][0], "o", color="tab:green",
+                label="start")
+        ax.plot(1e3 * trace["contact_x"][-1], 1e3 * trace["contact_y"][-1], "s",
+                color="tab:orange", label="end")
+    if goal_contact is not None:
+        ax.plot(*(1e3 * np.asarray(goal_contact, float)), "*", color="k", ms=10, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x_G (mm)")
+    ax.set_ylabel("y_G (mm)")
+    ax.set_title("the lower contact on the lower pad (G)")
+    ax.legend(fontsize="small", loc="upper right")
+    ax = fig.add_subplot(1, 3, 2)
+    ax.plot(t, 1e3 * trace["commanded_offset"], "--", color="tab:blue")
+    ax.plot(t, 1e3 * trace["offset"], "-", color="tab:blue", label="offset (mm)")
+    for name, colour in (("lower_pad", "tab:green"), ("upper_pad", "tab:red")):
+        ax.plot(t, trace[f"commanded_{name}"], "--", color=colour)
+        ax.plot(t, trace[name], "-", color=colour, label=f"{name.replace('_', ' ')} (rad)")
+    ax.set_xlabel("t from the motion's start (s)")
+    ax.set_title("the joints: commanded (dashed), achieved")
+    ax.legend(fontsize="small")
+    ax = fig.add_subplot(1, 3, 3)
+    history = np.asarray(result.history, float).reshape(-1, 3)
+    ax.plot(history[:, 0], np.degrees(history[:, 1]), label="angle (deg)")
+    ax.plot(history[:, 0], 1e3 * history[:, 2], label="contact (mm)")
+    ax.set_xlabel("t from the motion's start (s)")
+    ax.set_title(f"off the plan; at the end {np.degrees(result.error_angle):.2f} deg, "
+                 f"{1e3 * result.error_contact:.2f} mm from the goal")
+    ax.legend(fontsize="small")
     fig.tight_layout()
     return _save(fig, path_png)

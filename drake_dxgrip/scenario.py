@@ -31,6 +31,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.visualization import VisualizationConfig
 
+from drake_dxgrip.conveyor import parse_part_spec
 from drake_dxgrip.errors import DxGripError, ObjectModelError, ScenarioError
 from drake_dxgrip.gripper import dxgrip_geometry
 from drake_dxgrip.objects import object_mesh, object_surface, parse_object_spec
@@ -155,6 +156,34 @@ class ExecutionSpec:
 
 
 @dataclass
+class ConveyorSpec:
+    """Paper mode C (``dxgrip simulate`` of a scenario that has one): no grasp.  The gripper
+    points down at a flat part lying on a conveyor belt (``models/conveyor.sdf``), the belt's
+    lift presses the part up against both pads' rims, and the task's pad knots move it in the
+    plane (drake_dxgrip.rim_rolling: equal pad turns translate it, opposite ones turn it).
+    The flange must point down (x_F = -z_W, e.g. R_WF_rpy_deg [0, 90, yaw]) and the task's
+    offset stay 0 (an offset lifts one rim off the part)."""
+
+    # The part: box:LX,LY,LZ or disc:R,H (metres), lying flat on the belt.
+    part: str = "box:0.040,0.030,0.005"
+    # Its mass (kg).
+    part_mass: float = 0.02
+    # Where it starts: its centre's position in the contact frame M (m; M of
+    # drake_dxgrip.rim_rolling: origin under the pads, halfway between their contact lines, x
+    # along the pads' axis, y the direction the rims move it) and its yaw from M (degrees).
+    p_MP: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    yaw_deg: float = 0.0
+    # Distance between the pads' faces (m), held by the jaws (no grasp-force regulation).
+    separation: float = 0.026
+    # The lift's force on the part beyond the weights (N, shared by the two rims), ramped up
+    # from 0 over press_time (s); start the task's motion after that.
+    press_force: float = 4.0
+    press_time: float = 0.4
+    # The belt's speed along the world's y axis from press_time on (m/s; 0: a table).
+    belt_speed: float = 0.0
+
+
+@dataclass
 class StationScenario:
     """A DxGrip-II simulation: Drake's configs under their own names, then the station's."""
 
@@ -197,6 +226,9 @@ class StationScenario:
     exploration: ExplorationSpec = field(default_factory=ExplorationSpec)
     # A manoeuvre planned and executed on the gripper (dxgrip execute).
     execution: ExecutionSpec = field(default_factory=ExecutionSpec)
+    # Paper mode C instead of a grasp: the pads' rims on a flat part on a conveyor (null: a
+    # grasped object, the station's usual run).
+    conveyor: ConveyorSpec | None = None
 
     # Deprecated attribute names (the loader renames the YAML keys).
     duration_s = renamed_attribute("StationScenario", "duration_s", "duration")
@@ -330,6 +362,36 @@ def validate_station_scenario(s: StationScenario) -> None:
         s.grasp.validate()
     except DxGripError as exc:
         raise ScenarioError(f"scenario field 'grasp': {exc}") from exc
+    if s.conveyor is not None:
+        _validate_conveyor(s)
+
+
+def _validate_conveyor(s: StationScenario) -> None:
+    c = s.conveyor
+    try:
+        parse_part_spec(c.part)
+    except ObjectModelError as exc:
+        raise ScenarioError(f"scenario field 'conveyor.part': {exc}") from exc
+    for key in ("part_mass", "separation", "press_force", "press_time"):
+        value = getattr(c, key)
+        if not (np.isfinite(value) and value > 0):
+            raise ScenarioError(f"scenario field 'conveyor.{key}' must be a positive number, "
+                                f"got {value}")
+    if len(c.p_MP) != 2 or not all(np.isfinite(c.p_MP)) or not np.isfinite(c.yaw_deg) \
+            or not np.isfinite(c.belt_speed):
+        raise ScenarioError(f"scenario field 'conveyor': p_MP needs 2 finite numbers (m), "
+                            f"yaw_deg and belt_speed finite ones; got p_MP {c.p_MP}, yaw_deg "
+                            f"{c.yaw_deg}, belt_speed {c.belt_speed}")
+    x_F_W = RollPitchYaw(np.radians(s.R_WF_rpy_deg)).ToRotationMatrix().matrix()[:, 0]
+    if x_F_W[2] > -1.0 + 1e-9:
+        tilt = math.degrees(math.acos(float(np.clip(-x_F_W[2], -1.0, 1.0))))
+        raise ScenarioError(
+            f"scenario field 'R_WF_rpy_deg' {s.R_WF_rpy_deg}: with a conveyor (mode C) the "
+            f"flange must point down (x_F = -z_W, e.g. [0, 90, 0]); it is {tilt:.3g} deg off")
+    if any(abs(v) > 0.0 for v in s.task.offset):
+        raise ScenarioError(
+            f"scenario field 'task.offset' {s.task.offset}: with a conveyor (mode C) the offset "
+            f"must stay 0 (it would lift one pad's rim off the part)")
 
 
 # --------------------------------------------------------------------------- the grasp's start

@@ -38,17 +38,20 @@ import dataclasses
 import shutil
 import tempfile
 import weakref
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import TrajectorySource
+from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 from pydrake.visualization import ApplyVisualizationConfig
 
+from drake_dxgrip.conveyor import AddConveyor, AddFlatPart, parse_part_spec
+from drake_dxgrip.errors import ScenarioError
 from drake_dxgrip.gripper import SIDES, AddDxGrip, crank_angles_for, dxgrip_geometry, jaw_positions
 from drake_dxgrip.object_models import AddObject
 from drake_dxgrip.objects import parse_object_spec
@@ -66,7 +69,9 @@ from drake_dxgrip.systems.sensors import ForceTorqueSensor, IntrinsicTactileSens
 from drake_dxgrip.systems.shape_reconstructor import ShapeReconstructor
 
 
-def _knots(task: TaskSpec, key: str):
+def task_trajectory(task: TaskSpec, key: str) -> PiecewisePolynomial:
+    """The task's knots of ``key`` (``"offset"``, ``"upper_pad"``, ``"lower_pad"``) as a
+    first-order hold (1 x 1; zero without knots, constant with one)."""
     values = getattr(task, key)
     if not task.times or not values:
         return PiecewisePolynomial(np.zeros((1, 1)))
@@ -102,19 +107,16 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
         ``pads``.
     """
     validate_station_scenario(scenario)
+    if scenario.conveyor is not None:
+        raise ScenarioError("the scenario has a conveyor (paper mode C: no grasp, the pads' "
+                            "rims on a flat part), which only dxgrip simulate runs "
+                            "(run_non_grasping on MakeConveyorStation)")
     start = grasp_start(scenario)
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
-    parser = Parser(plant)
-    X_WF = RigidTransform(RollPitchYaw(np.radians(scenario.R_WF_rpy_deg)), np.zeros(3))
-    gripper = AddDxGrip(plant, parser, X_WF)
     # Start at the grasp's start separation and the task's initial offset, so that nothing
     # moves (or loads the sensors) before the controller does.
     offset0 = scenario.task.offset[0] if scenario.task.offset else 0.0
-    q0 = crank_angles_for(start.separation, offset0)
-    for side, q in zip(SIDES, q0):
-        plant.GetJointByName(f"{side}_crank_joint", gripper).set_default_angle(q)
-        plant.GetJointByName(f"{side}_jaw_joint", gripper).set_default_angle(-q)
+    plant, _, gripper, X_WF = _AddGripper(builder, scenario, start.separation, offset0)
     if object_directory is None:
         # The object's model files must outlive the build (Meshcat reads the meshes when it
         # first draws them): the directory lives as long as the Diagram and goes with it
@@ -136,7 +138,6 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
     object_body = plant.GetBodyByName("object", obj)
     # Start the object between the pads at the default (open) jaw configuration, its extent
     # along the pad normal z_F centred between them (equal gaps to both pads).
-    g = dxgrip_geometry()
     q_u = plant.GetJointByName("upper_crank_joint", gripper).get_default_angle()
     q_l = plant.GetJointByName("lower_crank_joint", gripper).get_default_angle()
     p_FPu, p_FPl = jaw_positions(q_u, q_l)
@@ -144,24 +145,7 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
                           0.5 * (p_FPu + p_FPl) + [0.0, 0.0, start.offset_z])
     plant.SetDefaultFloatingBaseBodyPose(object_body, X_WF @ X_FO)
 
-    for k, side in enumerate(SIDES):
-        weld = plant.GetJointByName(f"{side}_ft_weld", gripper)
-        tare = _tare(plant, gripper, side)
-        fs = scenario.ft_sensor
-        noise = [fs.noise_std_torque] * 3 + [fs.noise_std_force] * 3
-        ft = builder.AddNamedSystem(f"{side}_ft", ForceTorqueSensor(
-            plant, weld, bias=-tare + np.asarray(fs.bias, float), noise_std=noise,
-            seed=fs.seed + k, period_s=scenario.plant_config.time_step))
-        builder.Connect(plant.get_reaction_forces_output_port(),
-                        ft.get_reaction_forces_input_port())
-        tactile = builder.AddNamedSystem(f"{side}_tactile",
-                                         IntrinsicTactileSensor(g.sensor_height))
-        builder.Connect(ft.get_wrench_output_port(), tactile.get_wrench_input_port())
-        builder.ExportOutput(ft.get_wrench_output_port(), f"{side}_ft.wrench_S")
-        for port in ("centroid_S", "normal_force", "tangential_force_S", "torsion",
-                     "in_contact"):
-            builder.ExportOutput(tactile.GetOutputPort(port), f"{side}_tactile.{port}")
-
+    _AddForceTorqueSensors(builder, plant, gripper, scenario, tactile=True)
     grasp = builder.AddNamedSystem("grasp", GraspForceController(
         dataclasses.replace(scenario.grasp, initial_separation=start.separation)))
     squeeze = builder.AddNamedSystem("squeeze", SqueezeForce())
@@ -170,16 +154,77 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
                         squeeze.GetInputPort(f"{side}_normal_force"))
     builder.Connect(squeeze.get_output_port(), grasp.get_normal_force_input_port())
     builder.ExportOutput(squeeze.get_output_port(), "grasp.squeeze")
-    jaw = builder.AddNamedSystem("jaw", JawCommand())
+    jaw = _AddJawCommand(builder, plant, gripper, scenario, external_task=external_task)
     builder.Connect(grasp.get_separation_output_port(), jaw.GetInputPort("separation"))
+    for port in ("separation", "mode", "grasp_lost", "grasp_failed", "established_at",
+                 "failed_at"):
+        builder.ExportOutput(grasp.GetOutputPort(port), f"grasp.{port}")
+    _ExportPlantOutputs(builder, plant)
+    if meshcat is not None:
+        ApplyVisualizationConfig(scenario.visualization, builder, meshcat=meshcat)
+    diagram = builder.Build()
+    diagram.set_name("dxgrip_station")
+    if owned is not None:
+        weakref.finalize(diagram, shutil.rmtree, str(owned), ignore_errors=True)
+    return diagram
+
+
+def _AddGripper(builder, scenario: StationScenario, separation: float, offset: float):
+    """The scenario's plant in ``builder`` with the gripper welded at ``R_WF_rpy_deg``, its
+    jaws at ``separation`` and ``offset`` by default.  Returns (plant, parser, gripper,
+    X_WF)."""
+    plant, _ = AddMultibodyPlant(scenario.plant_config, builder)
+    parser = Parser(plant)
+    X_WF = RigidTransform(RollPitchYaw(np.radians(scenario.R_WF_rpy_deg)), np.zeros(3))
+    gripper = AddDxGrip(plant, parser, X_WF)
+    q0 = crank_angles_for(separation, offset)
+    for side, q in zip(SIDES, q0):
+        plant.GetJointByName(f"{side}_crank_joint", gripper).set_default_angle(q)
+        plant.GetJointByName(f"{side}_jaw_joint", gripper).set_default_angle(-q)
+    return plant, parser, gripper, X_WF
+
+
+def _AddForceTorqueSensors(builder, plant, gripper, scenario: StationScenario, *,
+                           tactile: bool) -> None:
+    """A tared :class:`ForceTorqueSensor` per jaw (exported ``{side}_ft.wrench_S``) and, with
+    ``tactile``, the :class:`IntrinsicTactileSensor` on it (``{side}_tactile.*``)."""
+    g = dxgrip_geometry()
+    fs = scenario.ft_sensor
+    noise = [fs.noise_std_torque] * 3 + [fs.noise_std_force] * 3
+    for k, side in enumerate(SIDES):
+        weld = plant.GetJointByName(f"{side}_ft_weld", gripper)
+        tare = _tare(plant, gripper, side)
+        ft = builder.AddNamedSystem(f"{side}_ft", ForceTorqueSensor(
+            plant, weld, bias=-tare + np.asarray(fs.bias, float), noise_std=noise,
+            seed=fs.seed + k, period_s=scenario.plant_config.time_step))
+        builder.Connect(plant.get_reaction_forces_output_port(),
+                        ft.get_reaction_forces_input_port())
+        builder.ExportOutput(ft.get_wrench_output_port(), f"{side}_ft.wrench_S")
+        if not tactile:
+            continue
+        sensor = builder.AddNamedSystem(f"{side}_tactile",
+                                        IntrinsicTactileSensor(g.sensor_height))
+        builder.Connect(ft.get_wrench_output_port(), sensor.get_wrench_input_port())
+        for port in ("centroid_S", "normal_force", "tangential_force_S", "torsion",
+                     "in_contact"):
+            builder.ExportOutput(sensor.GetOutputPort(port), f"{side}_tactile.{port}")
+
+
+def _AddJawCommand(builder, plant, gripper, scenario: StationScenario, *,
+                   external_task: bool) -> JawCommand:
+    """The :class:`JawCommand` driving the gripper's desired state, its offset and pad angles
+    from the scenario's task knots (or, with ``external_task``, exported inputs); its
+    ``separation`` input is left to the caller."""
+    jaw = builder.AddNamedSystem("jaw", JawCommand())
     if external_task:
         for port in ("offset", "pad_angles", "pad_rates"):
             builder.ExportInput(jaw.GetInputPort(port), f"jaw.{port}")
     else:
+        task = scenario.task
         offset = builder.AddNamedSystem("offset",
-                                        TrajectorySource(_knots(scenario.task, "offset")))
-        pads = builder.AddNamedSystem("pads", PadTrajectory(_knots(scenario.task, "upper_pad"),
-                                                             _knots(scenario.task, "lower_pad")))
+                                        TrajectorySource(task_trajectory(task, "offset")))
+        pads = builder.AddNamedSystem("pads", PadTrajectory(task_trajectory(task, "upper_pad"),
+                                                             task_trajectory(task, "lower_pad")))
         builder.Connect(offset.get_output_port(), jaw.GetInputPort("offset"))
         builder.Connect(pads.GetOutputPort("angles"), jaw.GetInputPort("pad_angles"))
         builder.Connect(pads.GetOutputPort("rates"), jaw.GetInputPort("pad_rates"))
@@ -187,18 +232,158 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
     builder.Connect(jaw.GetOutputPort("desired_state"),
                     plant.get_desired_state_input_port(gripper))
     builder.ExportOutput(jaw.GetOutputPort("beyond_limits"), "jaw.beyond_limits")
-    for port in ("separation", "mode", "grasp_lost", "grasp_failed", "established_at",
-                 "failed_at"):
-        builder.ExportOutput(grasp.GetOutputPort(port), f"grasp.{port}")
+    return jaw
+
+
+def _ExportPlantOutputs(builder, plant) -> None:
     builder.ExportOutput(plant.get_state_output_port(), "plant.state")
     builder.ExportOutput(plant.get_contact_results_output_port(), "plant.contact_results")
     builder.ExportOutput(plant.get_body_poses_output_port(), "plant.body_poses")
+
+
+@dataclass(frozen=True)
+class ConveyorLayout:
+    """Where mode C's contacts are, from the gripper's geometry (SI units, world frame W).
+
+    Attributes
+    ----------
+    X_WM : RigidTransform
+        The contact frame M of :mod:`drake_dxgrip.rim_rolling`: origin halfway between the
+        centres of the two rims' contact lines, at the rims' lowest points; x along the pads'
+        axis from the lower pad to the upper, z up.
+    pad_radius : float
+        The rims' radius before any squeeze (the rolling radius is measured in the run).
+    contact_spacing : float
+        ``w``: between the contact lines' centres, the pads' separation plus a cover depth on
+        each side (each rim's compliant collision cylinder is two cover depths wide, its
+        centre one cover depth behind the pad's face; ``models/dxgrip2.sdf``).
+    line_width : float
+        Width of each contact line along the axis (two cover depths).
+    X_WP : RigidTransform
+        The part's start pose: on the belt, its top face at the rims' lowest points.
+    belt_top_z : float
+        The belt's top surface at the start (the lift joint's default translation).
+    """
+
+    X_WM: RigidTransform
+    pad_radius: float
+    contact_spacing: float
+    line_width: float
+    X_WP: RigidTransform
+    belt_top_z: float
+
+
+def conveyor_layout(scenario: StationScenario) -> ConveyorLayout:
+    """The mode C layout of ``scenario`` (which has a ``conveyor``).
+
+    Raises
+    ------
+    ScenarioError
+        If a contact line would not lie on the part's top face at the start (it must, whole),
+        naming the line's reach and the part's.
+    """
+    c = scenario.conveyor
+    g = dxgrip_geometry()
+    R_WF = RollPitchYaw(np.radians(scenario.R_WF_rpy_deg)).ToRotationMatrix()
+    p_FPu, p_FPl = jaw_positions(*crank_angles_for(c.separation, 0.0))
+    x_F, z_F = R_WF.matrix()[:, 0], R_WF.matrix()[:, 2]
+    depth = g.cover_thickness
+    w = c.separation + 2.0 * depth
+    # The lowest rim points of both pads, moved along the axis to the lines' centres.
+    p_WU = R_WF @ p_FPu + g.pad_radius * x_F + depth * z_F
+    p_WL = R_WF @ p_FPl + g.pad_radius * x_F - depth * z_F
+    z_M = np.array([0.0, 0.0, 1.0])
+    y_M = np.cross(z_M, z_F)
+    R_WM = RotationMatrix(np.column_stack([z_F, y_M, z_M]))
+    X_WM = RigidTransform(R_WM, 0.5 * (p_WU + p_WL))
+    part = parse_part_spec(c.part)
+    # Each line spans [w/2 - depth, w/2 + depth] along x_M from M's origin, at y = 0.
+    yaw = np.radians(c.yaw_deg)
+    p_MP = np.array([c.p_MP[0], c.p_MP[1], -0.5 * part.thickness])
+    R_MP = RotationMatrix.MakeZRotation(yaw)
+    for sign, side in ((1.0, "upper"), (-1.0, "lower")):
+        for reach in (0.5 * w - depth, 0.5 * w + depth):
+            p_Pend = R_MP.inverse() @ (np.array([sign * reach, 0.0, 0.0]) - p_MP)
+            if part.kind == "box":
+                inside = all(abs(p_Pend[i]) <= 0.5 * part.dimensions[i] for i in (0, 1))
+            else:
+                inside = np.hypot(p_Pend[0], p_Pend[1]) <= part.dimensions[0]
+            if not inside:
+                raise ScenarioError(
+                    f"scenario field 'conveyor': the {side} pad's contact line reaches "
+                    f"{reach * 1e3:.3g} mm from the middle along the pads' axis (separation "
+                    f"{c.separation * 1e3:.3g} mm plus the {2 * depth * 1e3:.3g} mm wide rim), "
+                    f"off the part {c.part} at p_MP {c.p_MP} m, yaw {c.yaw_deg} deg: give a "
+                    f"longer part, a smaller separation or a centred part")
+    X_WP = X_WM @ RigidTransform(R_MP, p_MP)
+    return ConveyorLayout(X_WM=X_WM, pad_radius=g.pad_radius, contact_spacing=w,
+                          line_width=2.0 * depth, X_WP=X_WP,
+                          belt_top_z=float(X_WM.translation()[2] - part.thickness))
+
+
+def MakeConveyorStation(scenario: StationScenario, meshcat=None):
+    """Build the mode C station Diagram: the gripper pointing down (jaws held at
+    ``conveyor.separation``, no grasp controller; offset and pad angles from the task's knots),
+    the conveyor (:func:`~drake_dxgrip.conveyor.AddConveyor`: the lift's force ramped up to
+    the weights plus ``press_force`` over ``press_time``, the belt moving at ``belt_speed``
+    from then on) and the part (:func:`~drake_dxgrip.conveyor.AddFlatPart`) on it, its top
+    face touching both rims (:func:`conveyor_layout`).
+
+    Exported ports: ``plant.state``, ``plant.contact_results``, ``plant.body_poses``,
+    ``{upper,lower}_ft.wrench_S`` (the intrinsic tactile sensors are left out: they assume
+    contact on the pads' faces, not their rims), ``jaw.offset``, ``jaw.beyond_limits``.
+
+    Returns
+    -------
+    Diagram
+        Named ``dxgrip_conveyor_station``; subsystems ``plant``, ``scene_graph``,
+        ``{upper,lower}_ft``, ``jaw``, ``offset``, ``pads``, ``separation``, ``lift_force``,
+        ``belt_motion``.
+
+    Raises
+    ------
+    ScenarioError
+        For a scenario without a conveyor, or a layout whose contacts miss the part.
+    """
+    validate_station_scenario(scenario)
+    c = scenario.conveyor
+    if c is None:
+        raise ScenarioError("the scenario has no conveyor: build a grasp with MakeDxGripStation")
+    layout = conveyor_layout(scenario)
+    builder = DiagramBuilder()
+    plant, parser, gripper, _ = _AddGripper(builder, scenario, c.separation, 0.0)
+    conveyor = AddConveyor(plant, parser)
+    part_instance = AddFlatPart(plant, c.part, mass=c.part_mass)
+    plant.Finalize()
+    plant.GetJointByName("lift_joint", conveyor).set_default_translation(layout.belt_top_z)
+    part = plant.GetBodyByName("part", part_instance)
+    plant.SetDefaultFloatingBaseBodyPose(part, layout.X_WP)
+
+    _AddForceTorqueSensors(builder, plant, gripper, scenario, tactile=False)
+    jaw = _AddJawCommand(builder, plant, gripper, scenario, external_task=False)
+    separation = builder.AddNamedSystem("separation", ConstantVectorSource([c.separation]))
+    builder.Connect(separation.get_output_port(), jaw.GetInputPort("separation"))
+    # The lift's force: the weights it carries, plus the press force ramped up from 0.
+    weight = -plant.gravity_field().gravity_vector()[2] * sum(
+        plant.GetBodyByName(name).default_mass() for name in ("lift", "belt", "part"))
+    end = max(scenario.duration, c.press_time) + 1.0
+    force = PiecewisePolynomial.FirstOrderHold(
+        [0.0, c.press_time, end], [[weight, weight + c.press_force, weight + c.press_force],
+                                   [0.0, 0.0, 0.0]])
+    lift = builder.AddNamedSystem("lift_force", TrajectorySource(force))
+    builder.Connect(lift.get_output_port(), plant.get_actuation_input_port(conveyor))
+    # The belt's position (and rate): still until press_time, then at belt_speed.
+    belt = PiecewisePolynomial.FirstOrderHold(
+        [0.0, c.press_time, end],
+        [[0.0, 0.0, 0.0], [0.0, 0.0, c.belt_speed * (end - c.press_time)]])
+    motion = builder.AddNamedSystem("belt_motion", TrajectorySource(
+        belt, output_derivative_order=1))
+    builder.Connect(motion.get_output_port(), plant.get_desired_state_input_port(conveyor))
+    _ExportPlantOutputs(builder, plant)
     if meshcat is not None:
         ApplyVisualizationConfig(scenario.visualization, builder, meshcat=meshcat)
     diagram = builder.Build()
-    diagram.set_name("dxgrip_station")
-    if owned is not None:
-        weakref.finalize(diagram, shutil.rmtree, str(owned), ignore_errors=True)
+    diagram.set_name("dxgrip_conveyor_station")
     return diagram
 
 

@@ -1,5 +1,5 @@
 # Test scenarios of the DxGrip-II station (drake_dxgrip.scenario.StationScenario), kept with the
-# tests as Drake's hardware_sim keeps its own; tests/test_scenario.py loads and simulates both
+# tests as Drake's hardware_sim keeps its own; tests/test_scenario.py loads and simulates each
 # briefly.
 
 # Every field at its default.
@@ -86,3 +86,23 @@ OneOfEverything:
     rolling_surface: nominal
     planner: {time_limit: 60.0, seed: 3, max_moves: 10000, method: local_local,
               objective: feasible, optimisation_time_limit: 5.0}
+
+# Every field of the conveyor (paper mode C: a run of another kind, which OneOfEverything's
+# grasp cannot hold) set to a value other than its default, on a station that mode C accepts.
+ModeC:
+  plant_config: {time_step: 0.001}
+  R_WF_rpy_deg: [0, 90, 20]
+  conveyor:
+    part: disc:0.021,0.004
+    part_mass: 0.015
+    p_MP: [0.001, -0.002]
+    yaw_deg: 15.0
+    separation: 0.024
+    press_force: 3.0
+    press_time: 0.3
+    belt_speed: 0.01
+  task:
+    times: [0.5, 1.0]
+    upper_pad: [0.0, 0.2]
+    lower_pad: [0.0, -0.2]
+  duration: 1.0

@@ -10,6 +10,7 @@ from pydrake.systems.analysis import Simulator
 
 from drake_dxgrip.errors import ScenarioError
 from drake_dxgrip.execution import (
+    TRACE_COLUMNS,
     PadCommandSource,
     best_lower_pad_angle,
     effective_surface,
@@ -144,6 +145,18 @@ def test_a_turn_on_the_pad_is_executed(goal):
         assert np.asarray(d[key]).shape == (4, 4)
     assert d["plan"]["rolling_length_m"] > 0 and d["realtime_rate"] > 0
     assert d["grasp_lost_at_s"] is None and len(d["history"]) > 10
+    # The trace (what --plot draws): its last contact is the one the error was measured at,
+    # its commanded joints are the trajectories' values.
+    columns = {name: k for k, name in enumerate(TRACE_COLUMNS)}
+    trace = result.trace
+    end = trace[-1, [columns["contact_x"], columns["contact_y"]]]
+    assert np.linalg.norm(end - scenario.execution.goal_contact) == \
+        pytest.approx(result.error_contact, abs=1e-9)
+    traj = result.trajectories
+    for row in trace[:: max(1, len(trace) // 7)]:
+        offset, upper, lower = traj.values(min(row[0], traj.duration))
+        assert row[[columns["commanded_offset"], columns["commanded_upper_pad"],
+                    columns["commanded_lower_pad"]]] == pytest.approx([offset, upper, lower])
 
 
 def test_execute_on_the_command_line_refuses_bad_input_before_simulating(dxgrip):
@@ -155,11 +168,15 @@ def test_execute_on_the_command_line_refuses_bad_input_before_simulating(dxgrip)
 
 
 @pytest.mark.slow
-def test_execute_on_the_command_line_reports_the_run(dxgrip):
+def test_execute_on_the_command_line_reports_the_run(dxgrip, tmp_path):
     import json
 
-    rc, out, err = dxgrip("execute", "--goal-rpy-deg", "0", "0", "-60", "--json", "--quiet")
+    plot = tmp_path / "execute.png"
+    rc, out, err = dxgrip("execute", "--goal-rpy-deg", "0", "0", "-60", "--json", "--quiet",
+                          "--plot", plot)
     summary = json.loads(out)
+    # --plot: planned against achieved (a PNG of three panels, 1760 x 528 at 110 dpi).
+    assert summary["plot"] == str(plot) and plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     for key in ("X_GO_start", "X_GO_goal", "X_GO_planned_final", "X_GO_final", "error",
                 "plan", "sim_time_s", "wall_time_s", "realtime_rate", "grasp_lost_at_s"):
         assert key in summary, key

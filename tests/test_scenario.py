@@ -34,6 +34,7 @@ from drake_dxgrip.geometry import Ellipsoid, Sphere, SphericalHarmonicSurface
 from drake_dxgrip.objects import object_surface
 from drake_dxgrip.rolling import resting_pose
 from drake_dxgrip.scenario import (
+    ConveyorSpec,
     StationScenario,
     load_named_station_scenario,
     load_station_scenario,
@@ -472,14 +473,18 @@ def fields_not_set(every, default, schema, path=""):
 
 
 def test_one_of_everything_sets_every_field_of_the_station_schema():
+    """OneOfEverything every field but the conveyor (a run of another kind, mode C, which
+    its grasp cannot hold), ModeC every field of the conveyor."""
     defaults = load_station_scenario(STATION_TESTS, name="Defaults")
     every = load_station_scenario(STATION_TESTS, name="OneOfEverything")
-    assert fields_not_set(every, defaults, StationScenario) == []
+    assert fields_not_set(every, defaults, StationScenario) == ["conveyor"]
+    mode_c = load_station_scenario(STATION_TESTS, name="ModeC")
+    assert fields_not_set(mode_c.conveyor, ConveyorSpec(), ConveyorSpec) == []
     # The walk sees a field left at its default.
     every.exploration.seed = defaults.exploration.seed
     every.R_WF_rpy_deg = list(defaults.R_WF_rpy_deg)
-    assert fields_not_set(every, defaults, StationScenario) == ["R_WF_rpy_deg",
-                                                                "exploration.seed"]
+    assert fields_not_set(every, defaults, StationScenario) == [
+        "R_WF_rpy_deg", "exploration.seed", "conveyor"]
 
 
 def test_one_of_everything_sets_every_field_of_the_planning_schema():
@@ -490,13 +495,14 @@ def test_one_of_everything_sets_every_field_of_the_planning_schema():
     assert obstacles.is_free(every.start_pose(surface)) and obstacles.is_free(every.goal_pose())
 
 
-@pytest.mark.parametrize("name", ["Defaults", "OneOfEverything"])
+@pytest.mark.parametrize("name", ["Defaults", "OneOfEverything", "ModeC"])
 def test_the_test_scenarios_simulate_briefly(name):
     from drake_dxgrip.runs import make_simulator
-    from drake_dxgrip.station import MakeDxGripStation
+    from drake_dxgrip.station import MakeConveyorStation, MakeDxGripStation
 
     scenario = load_station_scenario(STATION_TESTS, name=name)
-    diagram = MakeDxGripStation(scenario)
+    build = MakeDxGripStation if scenario.conveyor is None else MakeConveyorStation
+    diagram = build(scenario)
     simulator = make_simulator(diagram, scenario)
     simulator.AdvanceTo(0.05)
     state = diagram.GetOutputPort("plant.state").Eval(simulator.get_context())
@@ -557,7 +563,7 @@ def test_station_errors_name_the_layer(tmp_path):
                                     ("--scenario-text", "object_mas: 1")])
     with pytest.raises(ScenarioError, match=r"scenario file '.*scenarios.yaml' has no scenario "
                                             r"named 'Nope' \(top-level keys: Defaults, "
-                                            r"OneOfEverything\)"):
+                                            r"ModeC, OneOfEverything\)"):
         load_station_scenario(STATION_TESTS, name="Nope")
     path = tmp_path / "s.yaml"
     path.write_text("A:\n  grasp: {grasp_forse: 1}\n")
