@@ -10,7 +10,8 @@ One table.  Rows:
   ``execute_sphere``;
 - one goal (rpy 20, 0, 30) under other contact settings: the object's hydroelastic resolution
   hint, the plant's time step, the grasp force, the plan on the nominal surface instead of the
-  one moved in by the pads' squeeze.
+  one moved in by the pads' squeeze, the pads' stiffness (hydroelastic modulus) and friction
+  scaled and their resolution hint (``pad_contact``: the plan still assumes the model's).
 
 Columns: the final error against the goal (angle, contact), the plan's rolling length, the
 upper pad's total turn relative to the object (the object slips in spin by about 1.5 % of it:
@@ -84,7 +85,17 @@ def main(argv=None) -> int:
                   ("  grasp force 10 N", "execute",
                    [goal(base), "grasp: {grasp_force: 10.0}"]),
                   ("  nominal surface", "execute",
-                   "execution: {goal_rpy_deg: [20, 0, 30], rolling_surface: nominal}")]
+                   "execution: {goal_rpy_deg: [20, 0, 30], rolling_surface: nominal}"),
+                  ("  pads' modulus x 0.5", "execute",
+                   [goal(base), "pad_contact: {modulus_scale: 0.5}"]),
+                  ("  pads' modulus x 2", "execute",
+                   [goal(base), "pad_contact: {modulus_scale: 2.0}"]),
+                  ("  pads' friction x 0.7", "execute",
+                   [goal(base), "pad_contact: {friction_scale: 0.7}"]),
+                  ("  pads' friction x 1.3", "execute",
+                   [goal(base), "pad_contact: {friction_scale: 1.3}"]),
+                  ("  pads' resolution hint 4 mm", "execute",
+                   [goal(base), "pad_contact: {resolution_hint: 0.004}"])]
     t0 = time.perf_counter()
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         rows = pool.map(_case, cases, chunksize=1)

@@ -35,7 +35,7 @@ from drake_dxgrip.conveyor import parse_part_spec
 from drake_dxgrip.errors import DxGripError, ObjectModelError, ScenarioError
 from drake_dxgrip.gripper import dxgrip_geometry
 from drake_dxgrip.objects import object_mesh, object_surface, parse_object_spec
-from drake_dxgrip.planners.scenario import PlannerSpec
+from drake_dxgrip.planners.scenario import PlannerSpec, validate_planner_spec
 from drake_dxgrip.reconstruction import check_regularization, check_weighting
 from drake_dxgrip.resources import models_path
 from drake_dxgrip.systems.controllers import GraspForceParams
@@ -156,6 +156,23 @@ class ExecutionSpec:
 
 
 @dataclass
+class PadContactSpec:
+    """The pads' contact parameters relative to the model file's (``models/dxgrip2.sdf``: both
+    covers' hydroelastic modulus 1 MPa and resolution hint 8 mm; friction static / dynamic
+    0.9 / 0.8 on the upper pad, 1.1 / 1.0 on the lower), to study what they change or to
+    simulate a gripper unlike its model: only the simulated pads change; the planner, the
+    mapping and the shape reconstructor keep assuming the model's values.  1 and null: the
+    model's own."""
+
+    # Multiplies both covers' hydroelastic modulus (> 0).
+    modulus_scale: float = 1.0
+    # Multiplies both covers' static and dynamic friction coefficients (> 0).
+    friction_scale: float = 1.0
+    # Both covers' mesh resolution hint (m); null: the model's.
+    resolution_hint: float | None = None
+
+
+@dataclass
 class ConveyorSpec:
     """Paper mode C (``dxgrip simulate`` of a scenario that has one): no grasp.  The gripper
     points down at a flat part lying on a conveyor belt (``models/conveyor.sdf``), the belt's
@@ -214,6 +231,8 @@ class StationScenario:
     # world origin).  [90, 0, 0] turns the jaw normals horizontal, so that friction, not the
     # lower pad, holds the object up.
     R_WF_rpy_deg: list[float] = field(default_factory=lambda: [90.0, 0.0, 0.0])
+    # The pads' contact parameters, as scales of the model's.
+    pad_contact: PadContactSpec = field(default_factory=PadContactSpec)
     # Grasp-force regulation (where the jaws start, guarded closing, then the grasp force).
     grasp: GraspForceParams = field(default_factory=GraspForceParams)
     # Jaw offset and pad-angle knots.
@@ -353,6 +372,7 @@ def validate_station_scenario(s: StationScenario) -> None:
     if x.rolling_surface not in ("penetrated", "nominal"):
         raise ScenarioError(f"scenario field 'execution.rolling_surface' must be 'penetrated' "
                             f"or 'nominal', got {x.rolling_surface!r}")
+    validate_planner_spec(x.planner, "execution.planner")
     radius = float(np.hypot(*x.goal_contact))
     if radius > x.lower_pad_radius:
         raise ScenarioError(f"scenario field 'execution.goal_contact' {x.goal_contact} m is "
@@ -362,6 +382,14 @@ def validate_station_scenario(s: StationScenario) -> None:
         s.grasp.validate()
     except DxGripError as exc:
         raise ScenarioError(f"scenario field 'grasp': {exc}") from exc
+    pc = s.pad_contact
+    if not (pc.modulus_scale > 0 and pc.friction_scale > 0 and np.isfinite(pc.modulus_scale)
+            and np.isfinite(pc.friction_scale)) or \
+            (pc.resolution_hint is not None and not (np.isfinite(pc.resolution_hint)
+                                                     and pc.resolution_hint > 0)):
+        raise ScenarioError(f"scenario field 'pad_contact' needs positive finite modulus_scale "
+                            f"and friction_scale and a positive resolution_hint (m) or null; "
+                            f"got {pc}")
     if s.conveyor is not None:
         _validate_conveyor(s)
 

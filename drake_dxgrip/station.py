@@ -42,9 +42,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry import ProximityProperties, RoleAssign
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlant
+from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
@@ -173,15 +174,40 @@ def _AddGripper(builder, scenario: StationScenario, separation: float, offset: f
     """The scenario's plant in ``builder`` with the gripper welded at ``R_WF_rpy_deg``, its
     jaws at ``separation`` and ``offset`` by default.  Returns (plant, parser, gripper,
     X_WF)."""
-    plant, _ = AddMultibodyPlant(scenario.plant_config, builder)
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     parser = Parser(plant)
     X_WF = RigidTransform(RollPitchYaw(np.radians(scenario.R_WF_rpy_deg)), np.zeros(3))
     gripper = AddDxGrip(plant, parser, X_WF)
+    _ApplyPadContact(plant, scene_graph, gripper, scenario.pad_contact)
     q0 = crank_angles_for(separation, offset)
     for side, q in zip(SIDES, q0):
         plant.GetJointByName(f"{side}_crank_joint", gripper).set_default_angle(q)
         plant.GetJointByName(f"{side}_jaw_joint", gripper).set_default_angle(-q)
     return plant, parser, gripper, X_WF
+
+
+def _ApplyPadContact(plant, scene_graph, gripper, spec) -> None:
+    """Scale the pads' covers' hydroelastic modulus and friction, and set their resolution
+    hint, as ``spec`` (a :class:`~drake_dxgrip.scenario.PadContactSpec`) says (before
+    ``Finalize``; nothing changes at its defaults)."""
+    if spec.modulus_scale == 1.0 and spec.friction_scale == 1.0 and spec.resolution_hint is None:
+        return
+    inspector = scene_graph.model_inspector()
+    for side in SIDES:
+        for geometry in plant.GetCollisionGeometriesForBody(
+                plant.GetBodyByName(f"{side}_pad", gripper)):
+            props = ProximityProperties(inspector.GetProximityProperties(geometry))
+            modulus = props.GetProperty("hydroelastic", "hydroelastic_modulus")
+            props.UpdateProperty("hydroelastic", "hydroelastic_modulus",
+                                 modulus * spec.modulus_scale)
+            mu = props.GetProperty("material", "coulomb_friction")
+            props.UpdateProperty("material", "coulomb_friction", CoulombFriction(
+                mu.static_friction() * spec.friction_scale,
+                mu.dynamic_friction() * spec.friction_scale))
+            if spec.resolution_hint is not None:
+                props.UpdateProperty("hydroelastic", "resolution_hint",
+                                     float(spec.resolution_hint))
+            scene_graph.AssignRole(plant.get_source_id(), geometry, props, RoleAssign.kReplace)
 
 
 def _AddForceTorqueSensors(builder, plant, gripper, scenario: StationScenario, *,

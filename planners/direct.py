@@ -260,7 +260,7 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
                 progress(n_pieces, n_pieces, f"shortening: {length:.4g} m")
 
         pieces, z = shorten_pieces(
-            pieces, z, on_step=on_step,
+            pieces, z, on_step=on_step, max_steps=settings.optimisation_steps,
             deadline=time.perf_counter() + settings.optimisation_time_limit)
         shortened = pieces.vertices(z)[0]
         try:

@@ -574,13 +574,33 @@ def coarsen(pieces: _PieceSet, z, control_points: int):
     return new, new.pack(out_C, out_S)
 
 
-def _shorten_stage(pieces: _PieceSet, z, deadline, on_step, best):
+class _StepBudget:
+    """The shortening steps left (every QP step tried counts), and the wall-clock deadline."""
+
+    def __init__(self, deadline: float, steps: int | None):
+        self.deadline = deadline
+        self.left = math.inf if steps is None else int(steps)
+
+    def take(self) -> bool:
+        """Whether another step may be tried (and count it)."""
+        if self.left <= 0 or time.perf_counter() >= self.deadline:
+            return False
+        self.left -= 1
+        return True
+
+    @property
+    def spent(self) -> bool:
+        return self.left <= 0 or time.perf_counter() >= self.deadline
+
+
+def _shorten_stage(pieces: _PieceSet, z, budget: _StepBudget, on_step, best):
     """Shortening steps on one shape until they stall (the last ``STALL_STEPS`` kept steps
     shortened it by less than ``STALL_FRACTION`` together), the trust region collapses or
-    the deadline; ``on_step`` is called for every new best length (``best``)."""
+    the budget is spent; ``on_step`` is called for every new best length (``best``)."""
+    deadline = budget.deadline
     length = pieces.lengths(z).sum()
     radius, kept = TRUST_START, [length]
-    while time.perf_counter() < deadline and radius > TRUST_MIN:
+    while radius > TRUST_MIN and budget.take():
         step = _qp_step(pieces, z, radius, shorten=True)
         if step is not None:
             z_new, ok = restore(pieces, z + step, deadline=deadline)
@@ -600,10 +620,12 @@ def _shorten_stage(pieces: _PieceSet, z, deadline, on_step, best):
     return z, length
 
 
-def shorten_pieces(pieces: _PieceSet, z, *, deadline: float, on_step=None,
-                   coarsest: int = COARSEST_CONTROL_POINTS):
+def shorten_pieces(pieces: _PieceSet, z, *, deadline: float, max_steps: int | None = None,
+                   on_step=None, coarsest: int = COARSEST_CONTROL_POINTS):
     """Shorten feasible pieces (every one feasible at ``z``) until the ``deadline``
-    (``time.perf_counter()`` seconds) or until nothing shortens them.
+    (``time.perf_counter()`` seconds), after ``max_steps`` shortening steps (tried, kept or
+    not; None: no limit), or until nothing shortens them.  Within the deadline, a step limit
+    makes the result the same on every machine.
 
     A stage takes steps of the length's QP model (:func:`_qp_step`), each followed by the
     restoration of exact feasibility (:func:`restore`: defects below ``FEASIBLE_DEFECT``, no
@@ -614,12 +636,13 @@ def shorten_pieces(pieces: _PieceSet, z, *, deadline: float, on_step=None,
     called for every new shortest length.  Returns the shortest feasible ``(pieces, z)``
     (re-charted: its ``charts`` may differ from the input's)."""
     best = (pieces, z, pieces.lengths(z).sum())
-    while time.perf_counter() < deadline:
-        z, length = _shorten_stage(pieces, z, deadline, on_step, best[2])
+    budget = _StepBudget(deadline, max_steps)
+    while not budget.spent:
+        z, length = _shorten_stage(pieces, z, budget, on_step, best[2])
         if length < best[2]:
             best = (pieces, z, length)
         per_piece = (pieces.shape.control_points - 1) // pieces.shape.pieces + 1
-        if per_piece - COARSEN_BY < coarsest or time.perf_counter() > deadline:
+        if per_piece - COARSEN_BY < coarsest or budget.spent:
             break
         pieces, z = coarsen(*best[:2], per_piece - COARSEN_BY)
         z, ok = restore(pieces, z, iterations=2 * RESTORE_ITERATIONS, deadline=deadline)

@@ -205,6 +205,11 @@ class PlannerSpec:
     # Wall-clock time the shortening stage may take after the feasible plan, seconds (>= 0).
     optimisation_time_limit: float = 10.0
 
+    # The most shortening steps (each a QP step tried, kept or not; an integer >= 0), or null
+    # for no limit.  A limit reached within optimisation_time_limit makes the plan the same on
+    # every machine (the time limit alone depends on the machine's speed).
+    optimisation_steps: int | None = None
+
     @property
     def effective_objective(self) -> str:
         """``objective``, or its default for the method."""
@@ -484,31 +489,41 @@ def _validate(s: PlanningScenario) -> None:
             "scenario field 'tolerance.angle_deg' must be at most 180 degrees (the largest "
             f"angle between two orientations), got {s.tolerance.angle_deg!r}"
         )
-    _positive("planner.time_limit", s.planner.time_limit, "a positive number of seconds")
-    if s.planner.seed < 0:
+    validate_planner_spec(s.planner)
+
+
+def validate_planner_spec(p: PlannerSpec, where: str = "planner") -> None:
+    """Check a :class:`PlannerSpec` (the scenario field ``where``); a :class:`ScenarioError`
+    names the first field that is wrong."""
+    _positive(f"{where}.time_limit", p.time_limit, "a positive number of seconds")
+    if p.seed < 0:
         raise ScenarioError(
-            f"scenario field 'planner.seed' must be an integer >= 0, got {s.planner.seed!r}"
+            f"scenario field '{where}.seed' must be an integer >= 0, got {p.seed!r}"
         )
-    if s.planner.method not in PLANNER_METHODS:
+    if p.method not in PLANNER_METHODS:
         raise ScenarioError(
-            f"scenario field 'planner.method' must be one of {list(PLANNER_METHODS)}, got "
-            f"{s.planner.method!r}")
-    if s.planner.objective not in (None,) + PLANNER_OBJECTIVES:
+            f"scenario field '{where}.method' must be one of {list(PLANNER_METHODS)}, got "
+            f"{p.method!r}")
+    if p.objective not in (None,) + PLANNER_OBJECTIVES:
         raise ScenarioError(
-            f"scenario field 'planner.objective' must be one of {list(PLANNER_OBJECTIVES)}, "
-            f"got {s.planner.objective!r}")
-    if s.planner.objective == "shortest" and s.planner.method != "direct":
+            f"scenario field '{where}.objective' must be one of {list(PLANNER_OBJECTIVES)}, "
+            f"got {p.objective!r}")
+    if p.objective == "shortest" and p.method != "direct":
         raise ScenarioError(
-            "scenario field 'planner.objective' is 'shortest' but 'planner.method' is "
-            f"{s.planner.method!r}: only method 'direct' has a shortening stage (use "
+            f"scenario field '{where}.objective' is 'shortest' but '{where}.method' is "
+            f"{p.method!r}: only method 'direct' has a shortening stage (use "
             "method: direct, or objective: feasible)")
-    if not (_finite(s.planner.optimisation_time_limit)
-            and s.planner.optimisation_time_limit >= 0.0):
+    if not (_finite(p.optimisation_time_limit)
+            and p.optimisation_time_limit >= 0.0):
         raise ScenarioError(
-            "scenario field 'planner.optimisation_time_limit' must be a number of seconds "
-            f">= 0, got {s.planner.optimisation_time_limit!r}")
-    if s.planner.max_moves < 1:
+            f"scenario field '{where}.optimisation_time_limit' must be a number of seconds "
+            f">= 0, got {p.optimisation_time_limit!r}")
+    if p.optimisation_steps is not None and p.optimisation_steps < 0:
         raise ScenarioError(
-            "scenario field 'planner.max_moves' must be an integer >= 1, got "
-            f"{s.planner.max_moves!r}"
+            f"scenario field '{where}.optimisation_steps' must be an integer >= 0 or null, got "
+            f"{p.optimisation_steps!r}")
+    if p.max_moves < 1:
+        raise ScenarioError(
+            f"scenario field '{where}.max_moves' must be an integer >= 1, got "
+            f"{p.max_moves!r}"
         )

@@ -15,4 +15,4 @@ OneOfEverything:
   goal: {contact: [0.6, 0.0], rpy_deg: [0, 10, 30]}
   tolerance: {position: 0.01, angle_deg: 3.6}
   planner: {time_limit: 20.0, seed: 1, max_moves: 10000, method: direct, objective: feasible,
-            optimisation_time_limit: 5.0}
+            optimisation_time_limit: 5.0, optimisation_steps: 40}

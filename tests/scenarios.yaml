@@ -35,6 +35,10 @@ OneOfEverything:
   object_compliance: compliant
   R_FO_rpy_deg: [10, 0, 30]
   R_WF_rpy_deg: [80, 0, 0]
+  pad_contact:
+    modulus_scale: 1.2
+    friction_scale: 0.9
+    resolution_hint: 0.006
   grasp:
     initial_separation: 0.0405
     start_clearance: 0.001
@@ -85,7 +89,7 @@ OneOfEverything:
     hold_time: 0.3
     rolling_surface: nominal
     planner: {time_limit: 60.0, seed: 3, max_moves: 10000, method: local_local,
-              objective: feasible, optimisation_time_limit: 5.0}
+              objective: feasible, optimisation_time_limit: 5.0, optimisation_steps: 40}
 
 # Every field of the conveyor (paper mode C: a run of another kind, which OneOfEverything's
 # grasp cannot hold) set to a value other than its default, on a station that mode C accepts.

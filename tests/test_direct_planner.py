@@ -195,6 +195,22 @@ def test_shortening_finds_the_straight_roll():
                       first)
 
 
+@pytest.mark.slow
+def test_a_step_limit_makes_the_plan_the_same_whatever_the_time():
+    """With optimisation_steps the shortening stops after that many steps, not at a time: the
+    same plan with a generous time limit and with one ten times larger (the time limit alone
+    ends after as many steps as the machine manages); 0 steps leaves the first plan."""
+    plans = [_plan(_straight_roll_scenario(f", optimisation_time_limit: {limit}, "
+                                           f"optimisation_steps: 6"))[2] for limit in (30, 300)]
+    assert np.array_equal(plans[0].plane_path, plans[1].plane_path)
+    assert plans[0].rolling_length_m < plans[0].length_history[0][1]  # it did shorten
+    unshortened = _plan(_straight_roll_scenario(", optimisation_steps: 0"))[2]
+    assert unshortened.rolling_length_m == pytest.approx(plans[0].length_history[0][1],
+                                                         rel=1e-12)
+    with pytest.raises(ScenarioError, match="'planner.optimisation_steps' must be an integer"):
+        _straight_roll_scenario(", optimisation_steps: -1")
+
+
 def test_objective_feasible_returns_the_first_plan():
     scenario = _straight_roll_scenario(", objective: feasible")
     surface, obstacles, plan = _plan(scenario)
