@@ -483,9 +483,13 @@ def _simulate_non_grasping(args, scenario, outputs, meshcat) -> int:
               f"off by {result.position_error * 1e3:.3f} mm{percent(rel_p)} and "
               f"{math.degrees(result.angle_error):.3f} deg{percent(rel_a)}"
               + (f"; wrote {outputs.path('--html')}" if outputs.path("--html") else ""))
-    if result.lost_at is not None:
+    failed = result.lost_at is not None
+    if failed:
         print(f"dxgrip simulate: {result.lost_reason}; the run stopped there", file=sys.stderr)
-    rc = _output_status(outputs, 1 if result.lost_at is not None else 0)
+    elif result.slipped():
+        print(f"dxgrip simulate: {result.slipped()}", file=sys.stderr)
+        failed = True
+    rc = _output_status(outputs, 1 if failed else 0)
     _wait(args, meshcat)
     return rc
 

@@ -12,7 +12,9 @@ the pads' radius less the squeeze of their covers.
 
 A run that ends physically wrong fails loudly: a rim whose contact line's centre runs off the
 part's top face, a rim out of contact with the part for 50 ms, or a part that leaves the belt,
-stops the run (``lost_at_s``, ``lost_reason``), and the CLI exits 1.
+stops the run (``lost_at_s``, ``lost_reason``), and a part that ends farther than
+:data:`SLIP_TOLERANCE` from the kinematics was not moved by the rims but slid under them
+(``slipped``); the CLI exits 1 for either.
 """
 
 from __future__ import annotations
@@ -46,6 +48,10 @@ SETTLE_AFTER_PRESS = 0.1
 #: often the contacts are checked.
 LOSS_DURATION = 0.05
 CONTACT_PERIOD = 0.01
+#: How far (a fraction of the rim kinematics' motion) the part may end from it before the run
+#: counts as the rims slipping on it (the kinematics itself is good to a few per cent:
+#: tests/test_mode_c.py).
+SLIP_TOLERANCE = 0.2
 #: How often the pads' angles and the part's pose are recorded (s; the kinematics takes the
 #: angles as linear in between, which the pads' smooth motion is to well below 1e-4 rad).
 RECORD_PERIOD = 0.005
@@ -119,6 +125,27 @@ class NonGraspingResult:
         return (self.position_error / moved if moved >= min_displacement else math.nan,
                 abs(self.angle_error) / turned if turned >= min_rotation else math.nan)
 
+    def slipped(self, tolerance: float = SLIP_TOLERANCE) -> str:
+        """Why the part did not follow the rims (the position off the kinematics by more than
+        ``tolerance`` of the larger of the predicted displacement and the rims' travel, or
+        the angle by more than ``tolerance`` of the predicted rotation), or "" if it did."""
+        moved = self.displacement[1]
+        travel = self.rim_radius * float(np.abs(self.pad_turns_achieved).max())
+        scale = max(moved, travel)
+        _, rel_a = self.relative_errors()
+        why = []
+        if scale >= 1e-3 and self.position_error > tolerance * scale:
+            why.append(f"its position {self.position_error * 1e3:.2f} mm off (the rims moved "
+                       f"{travel * 1e3:.2f} mm)")
+        if not math.isnan(rel_a) and rel_a > tolerance:
+            why.append(f"its angle {math.degrees(abs(self.angle_error)):.2f} deg off "
+                       f"({100 * rel_a:.0f} % of the {math.degrees(abs(self.rotation[1])):.2f}"
+                       f" deg predicted)")
+        if not why:
+            return ""
+        return (f"the part did not follow the rims: {' and '.join(why)}, beyond "
+                f"{100 * tolerance:.0f} % of the rim kinematics: the rims slipped on it")
+
     def to_dict(self) -> dict:
         """The figures as ``dxgrip simulate --json`` gives them."""
         rel_p, rel_a = self.relative_errors()
@@ -148,6 +175,7 @@ class NonGraspingResult:
             "realtime_rate": self.realtime_rate,
             "lost_at_s": self.lost_at,
             "lost_reason": self.lost_reason or None,
+            "slipped": self.slipped() or None,
         }
 
 

@@ -177,6 +177,7 @@ def test_drake_follows_the_rim_kinematics(case):
     upper, lower, part = CASES[case]
     result = _run(upper, lower, part=part)
     assert result.lost_at is None, result.lost_reason
+    assert result.slipped() == ""
     assert result.press_force == pytest.approx(4.0, rel=0.02)
     rel_p, rel_a = result.relative_errors()
     moved, turned = result.displacement, result.rotation
@@ -216,6 +217,23 @@ def test_what_the_kinematics_leaves_out_is_slip_under_the_belts_friction():
         print(f"{part}: turned {math.degrees(measured):.3f} deg of {math.degrees(predicted):.3f}")
     narrow, wide, disc = shortfall.values()
     assert 0.0 < narrow < wide <= 0.05 and 0.0 < disc <= 0.08
+
+
+@pytest.mark.slow
+def test_rims_that_slip_on_the_part_fail_the_run(dxgrip):
+    """With the pads' friction a tenth of the model's (0.09 / 0.11 against the belt's 0.32 on
+    the part), the rims cannot drag the part over the belt: it stays nearly still, and the
+    command says so and exits 1; at the model's friction it follows and exits 0."""
+    task = "task: {times: [0.55, 1.35], upper_pad: [0, 0.3], lower_pad: [0, 0.3]}\nduration: 1.5"
+    rc, out, err = dxgrip("simulate", "--scenario", "mode_c", "--quiet", "--json",
+                          "--scenario-text", task + "\npad_contact: {friction_scale: 0.1}")
+    summary = json.loads(out)
+    assert rc == 1 and "the part did not follow the rims" in err
+    assert summary["displacement_m"]["measured"] < 0.5 * summary["displacement_m"]["predicted"]
+    assert summary["slipped"].startswith("the part did not follow the rims")
+    rc, out, err = dxgrip("simulate", "--scenario", "mode_c", "--quiet", "--json",
+                          "--scenario-text", task)
+    assert rc == 0 and json.loads(out)["slipped"] is None, err
 
 
 @pytest.mark.slow
