@@ -24,6 +24,9 @@ from drake_dxgrip.systems.controllers import HOLDING
 
 #: Spheres of 12, 21 and 35 mm radius and an elongated ellipsoid (issue 11).
 OBJECTS = ("sphere:0.012", "sphere:0.021", "sphere:0.035", "ellipsoid:0.035,0.02,0.015")
+#: The named scenarios that grasp (mode C's, with a conveyor, do not: tests/test_mode_c.py).
+GRASP_SCENARIOS = [name for name in named_station_scenarios()
+                   if load_named_station_scenario(name).conveyor is None]
 
 #: How far (m) a grasped object may be from where it started after a short run: a free object
 #: with the jaw normals horizontal slides 2-5 mm down the pads before the squeeze holds it
@@ -213,7 +216,7 @@ def test_explore_exits_1_for_a_grasp_that_never_forms(dxgrip):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("obj", OBJECTS)
-@pytest.mark.parametrize("name", named_station_scenarios())
+@pytest.mark.parametrize("name", GRASP_SCENARIOS)
 def test_every_named_scenario_grasps_every_object_that_fits(name, obj):
     """Each named scenario with each object: grasped (established, held, near its start) or
     refused before simulating with the message naming the widths."""

@@ -12,7 +12,7 @@ from drake_dxgrip.scenario import (
     load_station_scenario,
     named_station_scenarios,
 )
-from drake_dxgrip.station import MakeDxGripStation, station_plant
+from drake_dxgrip.station import MakeConveyorStation, MakeDxGripStation, station_plant
 from drake_dxgrip.systems.controllers import CLOSING, HOLDING, LOST
 
 
@@ -24,7 +24,9 @@ def log_index(log):
 
 class Run:
     def __init__(self, scenario):
-        self.diagram = MakeDxGripStation(scenario)
+        # Mode C (a conveyor, no grasp) has its own builder.
+        build = MakeDxGripStation if scenario.conveyor is None else MakeConveyorStation
+        self.diagram = build(scenario)
         self.context = self.diagram.CreateDefaultContext()
         self.simulator = Simulator(self.diagram, self.context)
         self.plant = station_plant(self.diagram)
