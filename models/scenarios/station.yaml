@@ -140,12 +140,12 @@ execute_sphere:
     goal_rpy_deg: [120, 0, 0]
     goal_contact: [0.0, 0.0]
 
-# Paper mode C (Fig. 11): no grasp.  The gripper points down at a 40 x 30 x 5 mm part on a
-# conveyor; the belt's lift presses it on both pads' rims with 4 N, and the pads move it in
-# the plane (drake_dxgrip.rim_rolling): equal turns translate it along the rims' direction
-# (0.3 rad: about 6.5 mm), opposite turns spin it about the point between the contacts
-# (+-0.3 rad: about 23 deg), and the upper pad alone swings it about the lower contact.  Steps
-# of 1 ms: at 3 ms the 20 g part bounces off the rims and the belt (measured).
+# Move a flat part on a conveyor with the pads' rims, no grasp (paper mode C, Fig. 11).  The
+# gripper points down at a 40 x 30 x 5 mm part; the belt's lift presses it on both rims with
+# 4 N, and the pads move it in the plane (drake_dxgrip.rim_rolling): equal turns translate it
+# along the rims' direction (0.3 rad: about 6 mm), opposite turns spin it about the point
+# between the contacts (+-0.3 rad: about 21 deg), and the upper pad alone swings it about the
+# lower contact.  Steps of 1 ms: at 3 ms the 20 g part bounces off the rims and the belt.
 mode_c:
   plant_config: {time_step: 0.001}
   R_WF_rpy_deg: [0, 90, 0]
