@@ -195,7 +195,7 @@ class _Recorder:
         # The contact lines' centres in M.
         self.p_MC = {"upper": np.array([0.5 * contact_spacing, 0.0, 0.0]),
                      "lower": np.array([-0.5 * contact_spacing, 0.0, 0.0])}
-        self.X_MW = X_WM.inverse()
+        self.X_WM, self.X_MW = X_WM, X_WM.inverse()
         self.motion_start = motion_start
         self.part = plant.GetBodyByName("part")
         self.joints = [plant.GetJointByName(f"{side}_pad_joint") for side in SIDES]
@@ -249,8 +249,7 @@ class _Recorder:
         if t < self.motion_start - SETTLE_AFTER_PRESS or t < self._next_check:
             return EventStatus.Succeeded()
         self._next_check = t + CONTACT_PERIOD
-        X_PM = self.plant.EvalBodyPoseInWorld(plant_context, self.part).inverse() @ \
-            self.X_MW.inverse()
+        X_PM = self.plant.EvalBodyPoseInWorld(plant_context, self.part).inverse() @ self.X_WM
         for side, p_MC in self.p_MC.items():
             if not _on_top_face(self.part_spec, X_PM @ p_MC):
                 self.lost_at = t
@@ -280,9 +279,9 @@ def _on_top_face(spec, p_PC) -> bool:
     return math.hypot(p_PC[0], p_PC[1]) <= spec.dimensions[0]
 
 
-def _rim_radius_and_force(plant, plant_context, part_spec) -> tuple[float, float]:
+def _rim_radius_and_force(plant, plant_context, part_spec, rims) -> tuple[float, float]:
     """The distance from the pads' axes to the part's top face (m, mean of both pads), and the
-    rims' total normal force on the part (N)."""
+    rims' total normal force on the part (N); ``rims`` are the pads' collision geometries."""
     X_WP = plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName("part"))
     n_W = X_WP.rotation().matrix()[:, 2]
     p_Wtop = X_WP.translation() + 0.5 * part_spec.thickness * n_W
@@ -290,9 +289,6 @@ def _rim_radius_and_force(plant, plant_context, part_spec) -> tuple[float, float
         plant_context, plant.GetBodyByName(f"{side}_pad")).translation() - p_Wtop))
         for side in SIDES]
     results = plant.get_contact_results_output_port().Eval(plant_context)
-    rims = set()
-    for side in SIDES:
-        rims |= set(plant.GetCollisionGeometriesForBody(plant.GetBodyByName(f"{side}_pad")))
     force = 0.0
     for i in range(results.num_hydroelastic_contacts()):
         info = results.hydroelastic_contact_info(i)
@@ -343,7 +339,8 @@ def run_non_grasping(scenario: StationScenario, meshcat=None, *, record: bool = 
         advance(simulator, motion_start, progress=bar)
         recorder.record(context)
         X_WP_start = plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName("part"))
-        rim_radius, press_force = _rim_radius_and_force(plant, plant_context, part_spec)
+        rim_radius, press_force = _rim_radius_and_force(
+            plant, plant_context, part_spec, set().union(*recorder.rims.values()))
         k0 = len(recorder.times) - 1
         if recorder.lost_at is None:
             advance(simulator, scenario.duration, progress=bar)

@@ -277,14 +277,10 @@ class ConveyorLayout:
         The contact frame M of :mod:`drake_dxgrip.rim_rolling`: origin halfway between the
         centres of the two rims' contact lines, at the rims' lowest points; x along the pads'
         axis from the lower pad to the upper, z up.
-    pad_radius : float
-        The rims' radius before any squeeze (the rolling radius is measured in the run).
     contact_spacing : float
         ``w``: between the contact lines' centres, the pads' separation plus a cover depth on
         each side (each rim's compliant collision cylinder is two cover depths wide, its
         centre one cover depth behind the pad's face; ``models/dxgrip2.sdf``).
-    line_width : float
-        Width of each contact line along the axis (two cover depths).
     X_WP : RigidTransform
         The part's start pose: on the belt, its top face at the rims' lowest points.
     belt_top_z : float
@@ -292,9 +288,7 @@ class ConveyorLayout:
     """
 
     X_WM: RigidTransform
-    pad_radius: float
     contact_spacing: float
-    line_width: float
     X_WP: RigidTransform
     belt_top_z: float
 
@@ -342,8 +336,7 @@ def conveyor_layout(scenario: StationScenario) -> ConveyorLayout:
                     f"off the part {c.part} at p_MP {c.p_MP} m, yaw {c.yaw_deg} deg: give a "
                     f"longer part, a smaller separation or a centred part")
     X_WP = X_WM @ RigidTransform(R_MP, p_MP)
-    return ConveyorLayout(X_WM=X_WM, pad_radius=g.pad_radius, contact_spacing=w,
-                          line_width=2.0 * depth, X_WP=X_WP,
+    return ConveyorLayout(X_WM=X_WM, contact_spacing=w, X_WP=X_WP,
                           belt_top_z=float(X_WM.translation()[2] - part.thickness))
 
 
