@@ -57,8 +57,9 @@ is a little off where the model puts it rolls the object.  So the mapping turns 
 segment (in step with the rolling, ``theta = theta0 + alpha s``), all at once, minimising
 ``sum alpha^2`` subject to the contact within ``upper_pad_radius`` of the pad's centre, the
 offset within ``[min_offset, max_offset]`` at every sample and, before a final turn, the
-contact far enough from the pad's centre (SLSQP on a Simpson propagation of ``rho`` with its
-exact Jacobian; then the exact pass integrates ``c_U`` by RK4 and checks).
+contact far enough from the pad's centre (a Simpson propagation of ``rho`` with its exact
+Jacobian; a feasible point by a quadratic penalty with continuation, Levenberg-Marquardt,
+then SLSQP from it; then the exact pass integrates ``c_U`` by RK4 and checks).
 
 *Actuators.*  From ``c_U`` and ``theta``:
 
@@ -263,6 +264,193 @@ def _segment_fractions(kin: PlanKinematics, vertices):
     return out
 
 
+class _TurnsProblem:
+    """The turns' constraints as functions of the turns ``alpha`` (see :func:`_plan_turns`).
+
+    The pad's angle relative to L is ``theta = theta0 + A alpha`` at every sample, with
+    ``A[k, 0] = 1`` (the start turn) and, for segment ``s`` (samples ``v_s + 1 .. v_s+1``),
+    ``A[k, s + 1]`` 0 before it, the arclength fraction within it and 1 after it.  The
+    contact on the pad ``rho = rho0 + int R(-theta) u dt`` by Simpson's rule at the even
+    samples, the pad's centre ``c_U = q - R(theta) rho``.  Constraints at the even samples
+    ``keep`` (every vertex and about eight per segment), scaled to be of order one.
+    """
+
+    def __init__(self, kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, d_min,
+                 d_max):
+        t = kin.t
+        self.t, self.rho0, self.theta0, self.q_end_need = t, rho0, theta0, q_end_need
+        self.rho_max, self.d_min, self.d_max = rho_max, d_min, d_max
+        self.q = kin.q_L[:, :2]
+        self.u = kin.q_dot[:, :2] - kin.v_q[:, :2]
+        vertices = np.asarray(vertices)
+        self.n = len(vertices)  # n_seg + 1 turns
+        seg_of = np.zeros(len(t), int)
+        frac_all = np.zeros(len(t))
+        for i, (a, b, (frac, _)) in enumerate(zip(vertices[:-1], vertices[1:], fractions)):
+            seg_of[a + 1:b + 1] = i
+            frac_all[a + 1:b + 1] = frac[1:]
+        self.frac = frac_all
+        self.B, self.E = vertices[:-1] + 1, vertices[1:] + 1  # segment s: samples B_s..E_s-1
+        self.even = np.arange(0, len(t), 2)
+        # Simpson's weights: w_k (full, per sample) and, at an even sample 2i, the share of
+        # the interval ending there (the cumulative integral up to 2i takes only that share).
+        h = t[2::2] - t[:-2:2]
+        self.weight = np.zeros(len(t))
+        self.weight[1::2] = 4.0 * h / 6.0
+        self.weight[:-2:2] += h / 6.0
+        self.weight[2::2] += h / 6.0
+        self._share = np.r_[0.0, h / 6.0]
+        self.A_all = self._A(np.arange(len(t)))
+        self.keep = np.array([], int)
+        self.add_samples(np.r_[vertices // 2, np.linspace(0, len(self.even) - 1,
+                                                          8 * (self.n - 1) + 1).astype(int)])
+
+    def add_samples(self, keep):
+        """Constrain also the even samples ``keep`` (indices into the even samples)."""
+        self.keep = np.unique(np.r_[self.keep, np.asarray(keep, int)])
+        self.M = self.even[self.keep]
+        self.tail = self._share[self.keep]
+        self.A_M = self._A(self.M)
+
+    def violated_samples(self, alpha, tolerance=1e-6):
+        """The even samples, constrained or not, where a constraint fails by more than
+        ``tolerance``: the worst of every run of them."""
+        rho, c_U = self.state(alpha)
+        r2, d2 = np.sum(rho**2, axis=1), np.sum(c_U**2, axis=1)
+        g = np.minimum.reduce([(self.rho_max**2 - r2) / self.rho_max**2,
+                               (d2 - self.d_min**2) / self.d_max**2,
+                               (self.d_max**2 - d2) / self.d_max**2])
+        bad = np.flatnonzero(g < -tolerance)
+        runs = np.split(bad, np.flatnonzero(np.diff(bad) > 1) + 1) if len(bad) else []
+        return np.array([run[np.argmin(g[run])] for run in runs], int)
+
+    def _A(self, k):
+        k = np.asarray(k)[:, None]
+        A = np.where(k >= self.E[None, :], 1.0,
+                     np.where(k >= self.B[None, :], self.frac[k], 0.0))
+        return np.column_stack([np.ones(len(k)), A])
+
+    def theta(self, alpha):
+        return self.theta0 + self.A_all @ alpha
+
+    def state(self, alpha):
+        """``rho`` and ``c_U`` at the even samples."""
+        theta = self.theta(alpha)
+        rho = self.rho0 + _cumulative_simpson(self.t, _rot2(-theta, self.u))
+        return rho, self.q[self.even] - _rot2(theta[self.even], rho)
+
+    def constraints(self, alpha):
+        """Every constraint, ``>= 0`` when it holds."""
+        rho, c_U = self.state(alpha)
+        r2 = np.sum(rho[self.keep] ** 2, axis=1)
+        d2 = np.sum(c_U[self.keep] ** 2, axis=1)
+        g = [(self.rho_max**2 - r2) / self.rho_max**2, (d2 - self.d_min**2) / self.d_max**2,
+             (self.d_max**2 - d2) / self.d_max**2]
+        if self.q_end_need > 0.0:
+            g.append(np.atleast_1d((np.sum(rho[-1] ** 2) - self.q_end_need**2)
+                                   / self.rho_max**2))
+        return np.concatenate(g)
+
+    def _drho(self, w, m, tail, A_m):
+        """``d rho / d alpha`` (len(m), n, 2) at the even samples ``m``: with ``P = d w / d
+        theta = -z x w`` and ``d theta_k / d alpha_j = A_kj``, prefix sums over the samples
+        (each segment's columns are a difference of two of them)."""
+        P = -_perp(w) * self.weight[:, None]
+        S = np.vstack([np.zeros((1, 2)), np.cumsum(P, axis=0)])
+        SF = np.vstack([np.zeros((1, 2)), np.cumsum(P * self.frac[:, None], axis=0)])
+        mm = m[:, None]
+        segs = (S[np.maximum(mm, self.E[None, :])] - S[self.E][None, :]
+                + SF[np.minimum(mm, self.E[None, :])] - SF[np.minimum(mm, self.B[None, :])])
+        drho = np.concatenate([S[m][:, None, :], segs], axis=1)
+        own = -_perp(w[m]) * tail[:, None]  # the sample's own share
+        return drho + own[:, None, :] * A_m[:, :, None]
+
+    def jacobian(self, alpha):
+        theta = self.theta(alpha)
+        w = _rot2(-theta, self.u)
+        rho = (self.rho0 + _cumulative_simpson(self.t, w))[self.keep]
+        drho = self._drho(w, self.M, self.tail, self.A_M)
+        th = theta[self.M]
+        Rrho = _rot2(th, rho)
+        c_U = self.q[self.M] - Rrho
+        c, sn = np.cos(th)[:, None], np.sin(th)[:, None]
+        R_drho = np.stack([c * drho[..., 0] - sn * drho[..., 1],
+                           sn * drho[..., 0] + c * drho[..., 1]], axis=-1)
+        dc_U = -R_drho - _perp(Rrho)[:, None, :] * self.A_M[:, :, None]
+        J = [-2.0 * np.einsum("ki,kji->kj", rho, drho) / self.rho_max**2,
+             2.0 * np.einsum("ki,kji->kj", c_U, dc_U) / self.d_max**2]
+        J.append(-J[1])
+        if self.q_end_need > 0.0:
+            last = len(self.t) - 1
+            rho_end = self.rho0 + _cumulative_simpson(self.t, w)[-1]
+            drho_end = self._drho(w, np.array([last]), np.array([self.t[-1] - self.t[-3]])
+                                  / 6.0, self._A([last]))[0]
+            J.append((2.0 * drho_end @ rho_end / self.rho_max**2)[None, :])
+        return np.vstack(J)
+
+
+def _feasible_turns(problem, x0, *, margin=0.02, max_step=0.2, max_iterations=400):
+    """Small turns that satisfy every constraint, from ``x0``, by a quadratic penalty with
+    continuation: Levenberg-Marquardt on the constraints' shortfalls below ``margin`` and
+    ``weight * alpha``, the weight falling from 1 by a factor of 3 each time the iteration
+    has converged while still infeasible.  Each is a least-squares problem that always has a
+    step (where a sequential QP from an infeasible point may have none), and the weight keeps
+    the turns from growing along directions no shortfall sees.  Steps of at most
+    ``max_step`` rad in any turn.  Returns the first feasible iterate, or ``None``."""
+    x, lam, weight = np.array(x0, dtype=float), 1e-3, 1.0
+
+    def penalty(x):
+        g = problem.constraints(x)
+        r = np.minimum(g - margin, 0.0)
+        return g, r, float(r @ r + weight**2 * (x @ x))
+
+    g, r, cost = penalty(x)
+    for _ in range(max_iterations):
+        if g.min() >= 0.0:
+            return x
+        active = r < 0.0
+        J = problem.jacobian(x)[active]
+        H = J.T @ J + weight**2 * np.eye(len(x))
+        grad = J.T @ r[active] + weight**2 * x
+        damping = np.diag(H)
+        converged = True
+        while lam < 1e10:
+            step = np.linalg.solve(H + lam * np.diag(damping), -grad)
+            step *= min(1.0, max_step / max(np.abs(step).max(), 1e-300))
+            g_new, r_new, cost_new = penalty(x + step)
+            if np.isfinite(cost_new) and cost_new < cost:
+                converged = cost - cost_new < 1e-4 * cost
+                x, g, r, cost, lam = x + step, g_new, r_new, cost_new, max(lam / 3.0, 1e-9)
+                break
+            lam *= 4.0
+        if converged:
+            if weight < 1e-5:
+                return None
+            weight /= 3.0
+            g, r, cost = penalty(x)
+            lam = 1e-3
+    return x if g.min() >= 0.0 else None
+
+
+def _polished_turns(problem, x):
+    """``sum alpha^2`` decreased by SLSQP from the feasible turns ``x``, kept only if it stays
+    feasible.  It sees the constraints within 0.25 of active at ``x`` (a third of them on an
+    0.8 m plan: 3x faster, the same optimum)."""
+    from scipy.optimize import minimize
+
+    near = problem.constraints(x) < 0.25
+    with np.errstate(all="ignore"):
+        res = minimize(lambda z: float(z @ z), x, jac=lambda z: 2.0 * z, method="SLSQP",
+                       constraints=[{"type": "ineq",
+                                     "fun": lambda z: problem.constraints(z)[near],
+                                     "jac": lambda z: problem.jacobian(z)[near]}],
+                       options={"maxiter": 500, "ftol": 1e-10})
+    if (np.all(np.isfinite(res.x)) and res.x @ res.x < x @ x
+            and problem.constraints(res.x).min() >= -1e-6):
+        return res.x
+    return x
+
+
 def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, rho_limit,
                 d_min, d_max):
     """The upper pad's turns relative to L: one before the first segment (at rest) and one
@@ -270,109 +458,65 @@ def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, 
 
     With the turns ``alpha``, the pad's angle relative to L is ``theta(t)``, the contact on
     the pad ``rho(t) = rho0 + int R(-theta) u dt`` and the pad's centre ``c_U = q -
-    R(theta) rho``.  Minimise ``sum alpha^2`` (the object slips in spin on the lower pad by
-    about 1.5 % of the upper pad's turn: measured in the station, drake_dxgrip.execution)
-    subject to ``|rho| <= rho_max``, ``d_min <= |c_U| <= d_max`` at every sample and, for
-    the final turn, ``|rho_end| >= q_end_need``.  SLSQP from the best start turn alone (with
-    the pad not turning relative to L, the contact's path on the upper pad is nearly the
-    mirror image of the plan's: it fits if it starts in the right place).
+    R(theta) rho`` (:class:`_TurnsProblem`).  Minimise ``sum alpha^2`` (the object slips in
+    spin on the lower pad by about 1.5 % of the upper pad's turn: measured in the station,
+    drake_dxgrip.execution) subject to ``|rho| <= rho_max``, ``d_min <= |c_U| <= d_max`` at
+    every sample and, for the final turn, ``|rho_end| >= q_end_need``.
+
+    First the start turn alone (with the pad not turning relative to L, the contact's path
+    on the upper pad is nearly the mirror image of the plan's: it fits if it starts in the
+    right place).  Else two phases: a feasible point by least squares on the constraints'
+    shortfalls (:func:`_feasible_turns`), from the start turn with the largest margin; then
+    SLSQP on ``sum alpha^2`` from it, kept if it stays feasible.  SLSQP alone from an
+    infeasible start failed on an 0.8 m plan ("inequality constraints incompatible") that
+    has feasible turns: a sequential QP's linearised constraints can be inconsistent far
+    from the feasible set, a least-squares step always exists.  The constraints are imposed
+    at a subset of the samples; where the result fails between them (the offset can dip
+    quickly where the pad's centre passes close to L's origin), those samples join the
+    constrained ones and the solve goes on from there, up to four rounds; the result is the
+    cheapest that holds at every sample.
     """
-    from scipy.optimize import minimize
-
-    t = kin.t
-    q = kin.q_L[:, :2]
-    u = kin.q_dot[:, :2] - kin.v_q[:, :2]
-    n_seg = len(vertices) - 1
-    # theta(t) = theta0 + alpha_s + sum_{j < i} alpha_j + alpha_i frac(t): as a matrix.
-    seg_of = np.zeros(len(t), int)
-    frac_all = np.zeros(len(t))
-    for i, ((a, b), (frac, _)) in enumerate(zip(zip(vertices[:-1], vertices[1:]), fractions)):
-        seg_of[a + 1:b + 1] = i
-        frac_all[a + 1:b + 1] = frac[1:]
-    A = np.zeros((len(t), n_seg + 1))
-    A[:, 0] = 1.0
-    cols = np.arange(n_seg)[None, :]
-    A[:, 1:] = (cols < seg_of[:, None]) + (cols == seg_of[:, None]) * frac_all[:, None]
-    A[0, 1:] = 0.0
-    # Constraints at a subset of the even samples (every vertex is one).
-    even = np.arange(0, len(t), 2)
-    keep = np.unique(np.r_[np.asarray(vertices) // 2,
-                           np.linspace(0, len(even) - 1, 8 * n_seg + 1).astype(int)])
-
-    def state(alpha):
-        # Simpson's rule over sample pairs, as the exact pass's RK4: the propagation must
-        # not drift over a metre of rolling.
-        theta = theta0 + A @ alpha
-        rho = rho0 + _cumulative_simpson(t, _rot2(-theta, u))
-        c_U = q[even] - _rot2(theta[even], rho)
-        return rho, c_U
-
-    def constraints(alpha):
-        rho, c_U = state(alpha)
-        r2 = np.sum(rho[keep] ** 2, axis=1)
-        d2 = np.sum(c_U[keep] ** 2, axis=1)
-        g = [(rho_max**2 - r2) / rho_max**2, (d2 - d_min**2) / d_max**2,
-             (d_max**2 - d2) / d_max**2]
-        if q_end_need > 0.0:
-            g.append(np.atleast_1d((np.sum(rho[-1] ** 2) - q_end_need**2) / rho_max**2))
-        return np.concatenate(g)
-
-    A_even = A[even][keep]
-
-    def jacobian(alpha):
-        # d w / d alpha_j = -perp(w) A_kj (w = R(-theta) u); rho is its cumulative Simpson
-        # integral; c_U = q - R(theta) rho.
-        theta = theta0 + A @ alpha
-        w = _rot2(-theta, u)
-        dw = -_perp(w)[:, None, :] * A[:, :, None]  # (samples, N + 1, 2)
-        h = (t[2::2] - t[:-2:2])[:, None, None]
-        inc = h / 6.0 * (dw[:-2:2] + 4.0 * dw[1::2] + dw[2::2])
-        drho_all = np.concatenate([np.zeros((1,) + dw.shape[1:]), np.cumsum(inc, axis=0)])
-        rho_all = rho0 + _cumulative_simpson(t, w)
-        drho, rho = drho_all[keep], rho_all[keep]
-        th = theta[even][keep]
-        Rrho = _rot2(th, rho)
-        c_U = q[even][keep] - Rrho
-        c, sn = np.cos(th)[:, None], np.sin(th)[:, None]
-        R_drho = np.stack([c * drho[..., 0] - sn * drho[..., 1],
-                           sn * drho[..., 0] + c * drho[..., 1]], axis=-1)
-        dc_U = -R_drho - _perp(Rrho)[:, None, :] * A_even[:, :, None]
-        J = [-2.0 * np.einsum("ki,kji->kj", rho, drho) / rho_max**2,
-             2.0 * np.einsum("ki,kji->kj", c_U, dc_U) / d_max**2]
-        J.append(-J[1])
-        if q_end_need > 0.0:
-            J.append((2.0 * drho_all[-1] @ rho_all[-1] / rho_max**2)[None, :])
-        return np.vstack(J)
-
-    # The start turn alone: the smallest that satisfies everything, else the one with the
-    # largest margin (then the solve spreads turns over the segments).
+    problem = _TurnsProblem(kin, vertices, fractions, rho0, theta0, q_end_need,
+                            rho_max=rho_max, d_min=d_min, d_max=d_max)
     grid = np.radians(np.arange(-180.0, 180.0, 1.0))
     grid = grid[np.argsort(np.abs(grid), kind="stable")]
-    x0 = np.zeros(n_seg + 1)
+    x0 = np.zeros(problem.n)
     margins = []
     for a in grid:
         x0[0] = a
-        margins.append(constraints(x0).min())
-        if margins[-1] >= 0.0:
+        margins.append(problem.constraints(x0).min())
+        if margins[-1] >= 0.0 and len(problem.violated_samples(x0)) == 0:
             return x0
     x0[0] = grid[int(np.argmax(margins))]
-    with np.errstate(all="ignore"):
-        res = minimize(lambda x: float(x @ x), x0, jac=lambda x: 2.0 * x, method="SLSQP",
-                       constraints=[{"type": "ineq", "fun": constraints, "jac": jacobian}],
-                       options={"maxiter": 500, "ftol": 1e-10})
-    x = res.x if np.all(np.isfinite(res.x)) and np.abs(res.x).max() < 1e3 else x0
+    x, best, message = x0, None, "no feasible point found by least squares on the " \
+        "constraints' shortfalls"
+    for rounds in range(1, 5):  # more constrained samples where a result fails between
+        found = _feasible_turns(problem, x)
+        if found is None:
+            break
+        for candidate in (found, _polished_turns(problem, found)):
+            extra = problem.violated_samples(candidate)
+            if len(extra) == 0 and (best is None or candidate @ candidate < best @ best):
+                best = candidate
+        if len(extra) == 0:
+            break
+        problem.add_samples(extra)
+        x = candidate
+        message = f"still failing between the constrained samples after {rounds} rounds"
+    x = x if best is None else best
     # The solve works with a margin (rho_max is below the pad's radius rho_limit); refuse
     # only what the exact pass would.
-    rho, c_U = state(x)
+    rho, c_U = problem.state(x)
     far, d = np.linalg.norm(rho, axis=1), np.linalg.norm(c_U, axis=1)
     if far.max() > rho_limit or d.min() < 0.5 * d_min or d.max() > d_max + 0.002:
         k = int(np.argmax(far))
         raise PlanningError(
             f"no turns of the upper pad keep its contact within {rho_limit * 1e3:.3g} mm of "
             f"its centre and the offset within [{d_min * 1e3:.3g}, {d_max * 1e3:.3g}] mm "
-            f"along this plan ({res.message}): the contact reaches {far[k] * 1e3:.3g} mm "
-            f"from it at t = {t[even][k]:.3g} s, the offset spans {d.min() * 1e3:.3g} to "
-            f"{d.max() * 1e3:.3g} mm")
+            f"along this plan ({message}): the contact reaches "
+            f"{far[k] * 1e3:.3g} mm "
+            f"from it at t = {problem.t[problem.even][k]:.3g} s, the offset spans "
+            f"{d.min() * 1e3:.3g} to {d.max() * 1e3:.3g} mm")
     return x
 
 

@@ -150,9 +150,11 @@ class ExecutionSpec:
     # "nominal" (the object's own surface; sphere and ellipsoid only for "penetrated").
     rolling_surface: str = "penetrated"
     # The planner (drake_dxgrip.planners.scenario.PlannerSpec: method "direct" plans in a
-    # pad-sized workspace).
+    # pad-sized workspace).  The shortening stage stops after 40 steps (about 10 s here), so
+    # that a scenario plans the same on every machine; the time limit is only a backstop.
     planner: PlannerSpec = field(default_factory=lambda: PlannerSpec(
-        method="direct", time_limit=120.0, optimisation_time_limit=10.0))
+        method="direct", time_limit=120.0, optimisation_time_limit=60.0,
+        optimisation_steps=40))
 
 
 @dataclass

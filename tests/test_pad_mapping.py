@@ -147,6 +147,70 @@ def test_a_contact_beyond_the_upper_pad_is_refused_with_where():
                  upper_pad_radius=0.003)
 
 
+def _random_walk(seed, segments, radius=0.014):
+    """A polyline of ``segments`` segments of 4-15 mm in random directions, every vertex
+    within ``radius`` of the lower pad's centre: a long plan in a pad-sized workspace."""
+    rng = np.random.default_rng(seed)
+    path = [np.zeros(2)]
+    while len(path) <= segments:
+        angle = rng.uniform(0.0, 2.0 * np.pi)
+        vertex = path[-1] + rng.uniform(0.004, 0.015) * np.array([np.cos(angle),
+                                                                    np.sin(angle)])
+        if np.linalg.norm(vertex) < radius:
+            path.append(vertex)
+    return np.array(path)
+
+
+def test_turns_jacobian_is_the_derivative_of_the_constraints():
+    # The turns' constraints and their Jacobian (prefix sums over the samples) against
+    # central differences, at random turns.
+    from drake_dxgrip.pad_mapping import _segment_fractions, _TurnsProblem
+
+    surface = Ellipsoid(0.030, 0.025, 0.022)
+    X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
+    kin = plan_kinematics(surface, X_LO, _random_walk(1, 6), step=2e-4)
+    speed = np.linalg.norm(kin.c_dot[:, :2], axis=1)
+    vertices = [0] + [k for k in range(1, len(kin.t) - 1) if speed[k] == 0.0] \
+        + [len(kin.t) - 1]
+    assert len(vertices) == 7
+    problem = _TurnsProblem(kin, vertices, _segment_fractions(kin, vertices),
+                            np.array([0.002, -0.001]), 0.3, 0.01, rho_max=0.017,
+                            d_min=0.001, d_max=0.028)
+    problem.add_samples([3, 5, 8])  # samples that are not vertices
+    alpha = np.random.default_rng(0).normal(0.0, 0.3, problem.n)
+    J = problem.jacobian(alpha)
+    eps = 1e-6
+    for j in range(problem.n):
+        e = np.zeros(problem.n)
+        e[j] = eps
+        fd = (problem.constraints(alpha + e) - problem.constraints(alpha - e)) / (2 * eps)
+        assert np.abs(fd - J[:, j]).max() < 1e-6 * max(1.0, np.abs(J).max())
+    assert np.abs(J[:, 1:]).max() > 0.1  # the segments' turns do act
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 4, 7])
+def test_long_plans_get_turns_that_keep_the_upper_contact_on_its_pad(seed):
+    # 40 random segments (0.33-0.38 m of rolling) within 14 mm of the pad's centre: the
+    # upper contact's path drifts off the upper pad unless the pad turns along the way.
+    # SLSQP from the infeasible start refused these three seeds ("positive directional
+    # derivative", "inequality constraints incompatible") although turns exist; the least
+    # squares phase finds them.  The mapping's exact pass (RK4 of the pad's centre, not the
+    # optimisation's Simpson propagation) confirms them, and for one seed the object rolled
+    # between the mapped pads (an independent integration) follows the plan.
+    surface = Ellipsoid(0.030, 0.025, 0.022)
+    X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
+    traj = map_plan(surface, X_LO, _random_walk(seed, 40), offset0=0.012, step=1e-4,
+                    final_lower_pad=0.5)
+    if seed == 0:
+        _check_follows(surface, X_LO, traj)
+    assert np.linalg.norm(traj.contact_on_upper_pad, axis=1).max() < 0.018
+    assert np.abs(traj.offset.vector_values(traj.times)[0]).min() > 0.0005
+    theta = (traj.upper_pad.vector_values(traj.times)[0]
+             - traj.lower_pad.vector_values(traj.times)[0])
+    assert np.abs(np.diff(theta)).sum() > 0.5  # it had to turn (0.81-4.1 rad)
+
+
 def test_offset_must_start_positive():
     surface = Sphere(0.02)
     with pytest.raises(PlanningError, match="initial offset must be positive"):
