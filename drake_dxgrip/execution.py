@@ -37,7 +37,13 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from drake_dxgrip.errors import ExecutionError, ScenarioError
 from drake_dxgrip.gripper import dxgrip_geometry, separation_and_offset
 from drake_dxgrip.objects import object_surface
-from drake_dxgrip.pad_mapping import PadTrajectories, map_plan, time_scale
+from drake_dxgrip.pad_mapping import (
+    MAX_OFFSET,
+    PadTrajectories,
+    map_plan,
+    time_scale,
+    turn_free_constraints,
+)
 from drake_dxgrip.planners.obstacles import Obstacles
 from drake_dxgrip.planners.rolling_planner import plan_rolling
 from drake_dxgrip.planners.sampling import rotation_angle
@@ -118,6 +124,10 @@ def best_lower_pad_angle(R_LO_start, R_GO_goal) -> float:
 
 
 #: The columns of :attr:`ExecutionResult.trace`.
+#: The turn-free plan keeps the upper contact within this fraction of the upper pad's radius
+#: (the mapping's turns optimisation works at 0.97 of it: a plan inside needs no turn).
+TURN_FREE_MARGIN = 0.95
+
 TRACE_COLUMNS = ("t", "contact_x", "contact_y", "planned_contact_x", "planned_contact_y",
                  "offset", "lower_pad", "upper_pad", "commanded_offset", "commanded_lower_pad",
                  "commanded_upper_pad")
@@ -328,10 +338,17 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
         X_GO_goal = resting_pose(surface, np.asarray(x.goal_contact, float), R_GO_goal)
         obstacles = Obstacles.from_spec(surface, ObstaclesSpec(workspace=WorkspaceSpec(
             center=[0.0, 0.0], radius=x.lower_pad_radius)))
+        gripper = None
+        if x.turn_free:  # no hole about the lower pad's axis: with one (2 mm), the direct
+            # planner solved 0 of 11 pieces of execute_sphere; the mapping turns there
+            gripper = turn_free_constraints(
+                surface, X_LO_start, _Rz(-phi0).matrix()[:2, :2] @ [x.initial_offset, 0.0],
+                rho_max=TURN_FREE_MARGIN * x.upper_pad_radius,
+                d_min=0.0, d_max=MAX_OFFSET - 0.001)
         plan = plan_rolling(surface, X_LO_start, X_LO_goal, obstacles,
                             position_tolerance=x.position_tolerance,
                             angle_tolerance=np.radians(x.angle_tolerance_deg),
-                            settings=x.planner)
+                            settings=x.planner, state_constraints=gripper)
         traj = map_plan(surface, X_LO_start, plan.plane_path, offset0=x.initial_offset,
                         lower_pad0=phi0, upper_pad0=0.0, speed=x.max_contact_speed,
                         step=2e-4, upper_pad_radius=x.upper_pad_radius,

@@ -102,7 +102,8 @@ from pydrake.trajectories import PiecewisePolynomial
 from drake_dxgrip.errors import PlanningError
 from drake_dxgrip.rolling import poses_from_states, roll_from_state, state_from_pose
 
-__all__ = ["PadTrajectories", "joint_path", "map_plan", "plan_kinematics", "time_scale"]
+__all__ = ["PadTrajectories", "joint_path", "map_plan", "plan_kinematics", "time_scale",
+           "turn_free_constraints"]
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -520,6 +521,52 @@ def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, 
     return x
 
 
+def turn_free_constraints(surface, X_LO_start, c_U0, *, rho_max: float, d_min: float,
+                          d_max: float):
+    """The gripper's constraints on a plan that the mapping can follow without turning the
+    upper pad relative to L, for a centrally symmetric object (a sphere, an ellipsoid): a
+    ``state_constraints`` callback for :func:`drake_dxgrip.planners.rolling_planner.
+    plan_rolling`, or ``None`` for any other surface.
+
+    Without turns (``Omega = 0``, ``theta`` constant) ``c_U_dot = v_U(q)``: the upper pad's
+    centre moves with the object's material point at ``q``, so ``c_U = c_U0 + int v_q dt``.
+    For an object symmetric about its centre ``p`` the upper contact is the lower one's
+    antipode, ``q - p = p - c``, so ``v_q = omega x (q - c) = 2 omega x (p - c) = 2 p_dot``
+    and, exactly, ``c_U = c_U0 + 2 (p - p0)`` (in-plane parts).  The contact on the upper
+    pad follows: ``R(theta) rho = q - c_U = (q0 - c_U0) + (c - c0)`` (with ``q = 2 p - c``),
+    so ``|rho| = |c - (c0 + q0 - c_U0)|``.  Both are functions of the state alone, which is
+    what the planner's callback sees.  Returned constraints, metres, ``>= 0`` where they hold
+    (``c`` the lower contact, ``p`` the object's centre, both in L):
+
+    - ``"upper contact in its pad"``: ``rho_max - |c - (c0 + q0 - c_U0)|``;
+    - ``"offset within reach"``: ``d_max - |c_U0 + 2 (p - p0)|``;
+    - ``"offset off the lower pad's axis"``: ``|c_U0 + 2 (p - p0)| - d_min``.
+    """
+    from drake_dxgrip.geometry import Ellipsoid, Sphere
+
+    if not isinstance(surface, (Sphere, Ellipsoid)):
+        return None
+    R0 = X_LO_start.rotation().matrix()
+    p0 = X_LO_start.translation()
+    c0 = p0 + R0 @ surface.support_point(-(R0.T @ _Z))
+    q0 = p0 + R0 @ surface.support_point(R0.T @ _Z)
+    k_rho = c0[:2] + q0[:2] - np.asarray(c_U0, float)
+    names = ["upper contact in its pad", "offset within reach",
+             "offset off the lower pad's axis"]
+
+    if d_min <= 0.0:
+        names = names[:2]
+
+    def constraints(R_PO, p_PO, p_xy):
+        centre = np.asarray(c_U0, float) + 2.0 * (np.asarray(p_PO)[:, :2] - p0[:2])
+        offset = np.hypot(centre[:, 0], centre[:, 1])
+        rho = np.hypot(*(np.asarray(p_xy) - k_rho).T)
+        values = [rho_max - rho, d_max - offset] + ([offset - d_min] if d_min > 0.0 else [])
+        return names, np.column_stack(values)
+
+    return constraints
+
+
 def _upper_pad_centres(t, q, v_q, Omega, c_U0):
     """The upper pad's centre at the even samples: ``c_U_dot = v_q - Omega z x (q - c_U)``
     (no slip at the upper contact ``q``, the pad turning at ``Omega``) integrated by RK4
@@ -540,10 +587,15 @@ def _upper_pad_centres(t, q, v_q, Omega, c_U0):
     return Y
 
 
+#: The jaw offset the mapping keeps (m): off the lower pad's axis, where the lower pad's rate
+#: grows as 1 / offset, and within the linkage's reach.
+MIN_OFFSET, MAX_OFFSET = 0.001, 0.028
+
+
 def map_plan(surface, X_LO_start, plane_path, *, offset0: float, lower_pad0: float = 0.0,
              upper_pad0: float = 0.0, speed: float = 0.02, step: float = 1e-4,
              turn_rate: float = 2.0, upper_pad_radius: float = 0.018,
-             min_offset: float = 0.001, max_offset: float = 0.028,
+             min_offset: float = MIN_OFFSET, max_offset: float = MAX_OFFSET,
              final_lower_pad: float | None = None) -> PadTrajectories:
     """Map a rolling plan (its polyline ``plane_path`` in L, from ``X_LO_start``) onto the
     gripper's offset and pad angles, from the offset ``offset0`` and pad angles

@@ -149,6 +149,14 @@ class ExecutionSpec:
     # object on a smaller radius, about 30 deg of error per metre of rolling otherwise) or
     # "nominal" (the object's own surface; sphere and ellipsoid only for "penetrated").
     rolling_surface: str = "penetrated"
+    # Plan within the set the mapping can follow without turning the upper pad relative to
+    # the object (drake_dxgrip.pad_mapping.turn_free_constraints, spheres and ellipsoids: the
+    # upper contact within its pad and the offset within reach, constraints on every state
+    # of the plan; near the lower pad's axis the mapping still turns).  Measured on execute
+    # and execute_sphere: the upper pad's turn relative to the object falls from 13.9 / 34.1
+    # to 2.8 / 3.7 rad, but the plans are longer (0.94 m against 0.78 / 0.71 m) and end no
+    # closer (13.7 / 22.7 deg against 8.8 / 20.4 deg), so it is off by default.
+    turn_free: bool = False
     # The planner (drake_dxgrip.planners.scenario.PlannerSpec: method "direct" plans in a
     # pad-sized workspace).  The shortening stage stops after 40 steps (about 10 s here), so
     # that a scenario plans the same on every machine; the time limit is only a backstop.
@@ -375,6 +383,11 @@ def validate_station_scenario(s: StationScenario) -> None:
         raise ScenarioError(f"scenario field 'execution.rolling_surface' must be 'penetrated' "
                             f"or 'nominal', got {x.rolling_surface!r}")
     validate_planner_spec(x.planner, "execution.planner")
+    if x.turn_free and x.planner.method != "direct":
+        raise ScenarioError(f"scenario field 'execution.turn_free' needs execution.planner."
+                            f"method 'direct' (its constraints are on every planned state; "
+                            f"the local-local planner's loops cannot take them), got "
+                            f"{x.planner.method!r}")
     radius = float(np.hypot(*x.goal_contact))
     if radius > x.lower_pad_radius:
         raise ScenarioError(f"scenario field 'execution.goal_contact' {x.goal_contact} m is "

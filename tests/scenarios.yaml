@@ -89,7 +89,7 @@ OneOfEverything:
     hold_time: 0.3
     rolling_surface: nominal
     planner: {time_limit: 60.0, seed: 3, max_moves: 10000, method: local_local,
-              objective: feasible, optimisation_time_limit: 5.0, optimisation_steps: 40}
+              objective: feasible, optimisation_time_limit: 5.0, optimisation_steps: 30}
 
 # Every field of the conveyor (paper mode C: a run of another kind, which OneOfEverything's
 # grasp cannot hold) set to a value other than its default, on a station that mode C accepts.

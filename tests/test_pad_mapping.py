@@ -211,6 +211,46 @@ def test_long_plans_get_turns_that_keep_the_upper_contact_on_its_pad(seed):
     assert np.abs(np.diff(theta)).sum() > 0.5  # it had to turn (0.81-4.1 rad)
 
 
+def test_turn_free_constraints_are_the_mappings_closed_form():
+    # Without turns the upper pad's centre moves with the object's material point at the
+    # upper contact: for an ellipsoid (symmetric about its centre) c_U = c_U0 + 2 (p - p0)
+    # and the contact on the pad |c - (c0 + q0 - c_U0)| from the start, exactly.  Checked
+    # against the mapping's own RK4 integration, on a tilted start away from the centre,
+    # with limits wide enough that it does not turn.
+    from pydrake.math import RollPitchYaw
+
+    from drake_dxgrip.pad_mapping import turn_free_constraints
+
+    surface = Ellipsoid(0.030, 0.025, 0.022)
+    X_LO = resting_pose(surface, [0.002, -0.001],
+                        RollPitchYaw(0.3, 0.2, 0.1).ToRotationMatrix().matrix())
+    path = [[0.002, -0.001], [0.010, 0.0], [0.012, 0.008], [0.004, 0.010], [0.0, 0.002]]
+    traj = map_plan(surface, X_LO, path, offset0=0.012, lower_pad0=0.3, step=1e-4,
+                    upper_pad_radius=0.1, min_offset=1e-4, max_offset=0.1)
+    theta = (traj.upper_pad.vector_values(traj.times)[0]
+             - traj.lower_pad.vector_values(traj.times)[0])
+    assert np.abs(np.diff(theta)).sum() < 1e-12
+    constraints = turn_free_constraints(surface, X_LO, traj.upper_pad_centre_L[0],
+                                        rho_max=0.018, d_min=0.001, d_max=0.028)
+    kin = traj.kinematics
+    names, values = constraints(kin.R_LO, kin.p_LO, kin.c_L[:, :2])
+    assert names == ["upper contact in its pad", "offset within reach",
+                     "offset off the lower pad's axis"]
+    rho = np.linalg.norm(traj.contact_on_upper_pad, axis=1)
+    offset = np.abs(traj.offset.vector_values(traj.times)[0])
+    assert np.abs(0.018 - values[:, 0] - rho).max() < 1e-9
+    assert np.abs(0.028 - values[:, 1] - offset).max() < 1e-9
+    assert np.abs(values[:, 2] + 0.001 - offset).max() < 1e-9
+    assert np.ptp(offset) > 0.005 and np.ptp(rho) > 0.005  # they did move
+    # Only for objects symmetric about their centre (a degree-1 harmonic surface is a
+    # sphere moved off O's origin).
+    from drake_dxgrip.geometry import SphericalHarmonicSurface
+
+    off_centre = SphericalHarmonicSurface([0.03, 0.001, -0.002, 0.0015])
+    assert turn_free_constraints(off_centre, X_LO, [0.01, 0.0], rho_max=0.018, d_min=0.001,
+                                 d_max=0.028) is None
+
+
 def test_offset_must_start_positive():
     surface = Sphere(0.02)
     with pytest.raises(PlanningError, match="initial offset must be positive"):
