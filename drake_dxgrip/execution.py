@@ -65,8 +65,9 @@ class _Command:
 
 class PadCommandSource(LeafSystem):
     """Plays :class:`~drake_dxgrip.pad_mapping.PadTrajectories` into the station's external
-    task inputs: outputs ``offset`` (1,) m, ``pad_angles`` (2,: upper, lower) rad and
-    ``pad_rates`` (2,) rad/s.  The trajectories live in the context (an abstract parameter),
+    task inputs: outputs ``offset`` (1,) m, ``pad_angles`` (2,: upper, lower) rad,
+    ``pad_rates`` (2,) rad/s and ``offset_rate`` (1,) m/s (fed forward to the cranks).  The
+    trajectories live in the context (an abstract parameter),
     set by :meth:`set_trajectories` to start at a given time; before it and without any the
     source holds ``offset0`` and the pad angles, after the end it holds the last values."""
 
@@ -77,6 +78,7 @@ class PadCommandSource(LeafSystem):
         self.DeclareVectorOutputPort("offset", 1, self._offset)
         self.DeclareVectorOutputPort("pad_angles", 2, self._angles)
         self.DeclareVectorOutputPort("pad_rates", 2, self._rates)
+        self.DeclareVectorOutputPort("offset_rate", 1, self._offset_rate)
 
     def set_trajectories(self, context, trajectories: PadTrajectories,
                          start_time: float) -> None:
@@ -104,6 +106,9 @@ class PadCommandSource(LeafSystem):
     def _rates(self, context, output: BasicVector) -> None:
         output.SetFromVector(self._values(context, True)[1:])
 
+    def _offset_rate(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self._values(context, True)[:1])
+
 
 def best_lower_pad_angle(R_LO_start, R_GO_goal) -> float:
     """The final lower pad angle ``phi`` (rad, in ``(-pi, pi]``) for which the rolling from
@@ -123,11 +128,11 @@ def best_lower_pad_angle(R_LO_start, R_GO_goal) -> float:
     return float((res.x + np.pi) % (2.0 * np.pi) - np.pi)
 
 
-#: The columns of :attr:`ExecutionResult.trace`.
 #: The turn-free plan keeps the upper contact within this fraction of the upper pad's radius
 #: (the mapping's turns optimisation works at 0.97 of it: a plan inside needs no turn).
 TURN_FREE_MARGIN = 0.95
 
+#: The columns of :attr:`ExecutionResult.trace`.
 TRACE_COLUMNS = ("t", "contact_x", "contact_y", "planned_contact_x", "planned_contact_y",
                  "offset", "lower_pad", "upper_pad", "commanded_offset", "commanded_lower_pad",
                  "commanded_upper_pad")
@@ -285,7 +290,7 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
     station = builder.AddNamedSystem("station", MakeDxGripStation(
         scenario, meshcat, external_task=True))
     source = builder.AddNamedSystem("commands", PadCommandSource(x.initial_offset))
-    for port in ("offset", "pad_angles", "pad_rates"):
+    for port in ("offset", "pad_angles", "pad_rates", "offset_rate"):
         builder.Connect(source.GetOutputPort(port), station.GetInputPort(f"jaw.{port}"))
     export_all_outputs(builder, station)
     diagram = builder.Build()

@@ -51,6 +51,7 @@ __all__ = [
     "AddDxGrip",
     "CompleteDxGrip",
     "crank_angles_for",
+    "crank_rates_for",
     "desired_state",
     "dxgrip_geometry",
     "ft_weld_reaction",
@@ -540,6 +541,29 @@ def crank_angles_for(separation: float, offset: float,
             f", lower {np.degrees(q_lower):.1f} deg, outside the joint range "
             f"[{np.degrees(lo):.1f}, {np.degrees(hi):.1f}] deg")
     return q_upper, q_lower
+
+
+def crank_rates_for(separation: float, offset: float, separation_rate: float,
+                    offset_rate: float, geometry: DxGripGeometry | None = None
+                    ) -> tuple[float, float]:
+    """The crank rates (rad/s) that move the pads at ``separation_rate`` and ``offset_rate``
+    (m/s) from ``separation`` and ``offset``: the derivative of :func:`crank_angles_for`.
+    With ``b = (separation - s0) / L = 2 sin σ cos δ`` and ``a = offset / L = -2 sin σ sin
+    δ``, ``(ḃ, ȧ) = 2 [[cos σ cos δ, -sin σ sin δ], [-cos σ sin δ, -sin σ cos δ]] (σ̇, δ̇)``,
+    whose determinant ``-2 sin 2σ`` vanishes only with the jaws closed.  Raises
+    :class:`GripperError` there (or out of reach)."""
+    g = dxgrip_geometry() if geometry is None else geometry
+    q_u, q_l = crank_angles_for(separation, offset, g, within_limits=False)
+    sigma, delta = (q_u + q_l) / 2.0, (q_u - q_l) / 2.0
+    M = 2.0 * np.array([[np.cos(sigma) * np.cos(delta), -np.sin(sigma) * np.sin(delta)],
+                        [-np.cos(sigma) * np.sin(delta), -np.sin(sigma) * np.cos(delta)]])
+    if abs(np.linalg.det(M)) < 1e-9:
+        raise GripperError(f"no crank rates at separation {separation * 1e3:.2f} mm: the jaws "
+                           f"are closed ({g.closed_separation * 1e3:.2f} mm), where the "
+                           "linkage is singular")
+    sigma_dot, delta_dot = np.linalg.solve(
+        M, [separation_rate / g.crank_length, offset_rate / g.crank_length])
+    return float(sigma_dot + delta_dot), float(sigma_dot - delta_dot)
 
 
 def cranks_within_limits(q_upper: float, q_lower: float,

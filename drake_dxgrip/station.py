@@ -31,7 +31,8 @@ Exported ports (``"{system}.{port}"``): ``plant.state``, ``plant.contact_results
 ``grasp.separation``, ``grasp.mode``, ``grasp.grasp_lost``, ``grasp.grasp_failed``,
 ``grasp.established_at``, ``grasp.failed_at``, ``grasp.squeeze``, ``jaw.offset``,
 ``jaw.beyond_limits``.  With ``external_task=True`` the jaw offset and pad angles are inputs
-instead: ``jaw.offset``, ``jaw.pad_angles``, ``jaw.pad_rates`` (optional).
+instead: ``jaw.offset``, ``jaw.pad_angles``, ``jaw.pad_rates`` and ``jaw.offset_rate``
+(optional).
 """
 
 import dataclasses
@@ -96,9 +97,10 @@ def MakeDxGripStation(scenario: StationScenario, meshcat=None, *, object_directo
         Where the object's generated model files go (a temporary directory by default).
     external_task : bool
         Instead of the scenario's task knots, take the jaw offset and the pad angles from
-        the exported input ports ``jaw.offset`` (1,) m, ``jaw.pad_angles`` (2,) rad and the
+        the exported input ports ``jaw.offset`` (1,) m, ``jaw.pad_angles`` (2,) rad, the
         optional ``jaw.pad_rates`` (2,) rad/s (e.g. from a closed-loop exploration
-        controller).
+        controller) and the optional ``jaw.offset_rate`` (1,) m/s (fed forward to the
+        cranks: :class:`~drake_dxgrip.systems.jaw_command.JawCommand`).
 
     Returns
     -------
@@ -243,7 +245,7 @@ def _AddJawCommand(builder, plant, gripper, scenario: StationScenario, *,
     ``separation`` input is left to the caller."""
     jaw = builder.AddNamedSystem("jaw", JawCommand())
     if external_task:
-        for port in ("offset", "pad_angles", "pad_rates"):
+        for port in ("offset", "pad_angles", "pad_rates", "offset_rate"):
             builder.ExportInput(jaw.GetInputPort(port), f"jaw.{port}")
     else:
         task = scenario.task

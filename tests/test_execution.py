@@ -49,6 +49,8 @@ def test_the_command_source_holds_then_plays_then_holds():
     expected = traj.values(0.5 * traj.duration)
     assert offset[0] == expected[0] and np.all(angles == expected[1:])
     assert np.all(rates == traj.rates(0.5 * traj.duration)[1:])
+    offset_rate = source.GetOutputPort("offset_rate").Eval(context)[0]
+    assert offset_rate == traj.rates(0.5 * traj.duration)[0] and offset_rate != 0.0
     offset, angles, rates = out(1.0 + traj.duration + 3.0)  # after: the last values, at rest
     assert np.all(angles == traj.values(traj.duration)[1:]) and np.all(rates == 0.0)
     assert abs(angles[1] - 0.4) < 1e-9  # the final turn's lower pad angle

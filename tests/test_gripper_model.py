@@ -19,6 +19,7 @@ from drake_dxgrip.gripper import (
     CompleteDxGrip,
     GripperError,
     crank_angles_for,
+    crank_rates_for,
     cranks_within_limits,
     desired_state,
     dxgrip_geometry,
@@ -282,6 +283,51 @@ def test_crank_angles_beyond_the_joint_range_on_request_still_solve_the_linkage(
     assert cranks_within_limits(*crank_angles_for(0.040, 0.020))
     with pytest.raises(GripperError, match="twice the crank length"):  # no linkage solution
         crank_angles_for(0.200, 0.0, within_limits=False)
+
+def test_crank_rates_for_are_the_derivative_of_the_linkage():
+    # Against central differences of crank_angles_for along the commanded rates, on grasps
+    # across the range, and back through separation_and_offset's differences.
+    rng = np.random.default_rng(3)
+    h = 1e-6
+    for _ in range(50):
+        separation, offset = rng.uniform(0.02, 0.07), rng.uniform(-0.03, 0.03)
+        try:
+            crank_angles_for(separation, offset)
+        except GripperError:
+            continue
+        s_dot, d_dot = rng.normal(0.0, 0.05, 2)
+        rates = crank_rates_for(separation, offset, s_dot, d_dot)
+        fd = (np.subtract(crank_angles_for(separation + h * s_dot, offset + h * d_dot),
+                          crank_angles_for(separation - h * s_dot, offset - h * d_dot))
+              / (2 * h))
+        np.testing.assert_allclose(rates, fd, atol=1e-6 * max(1.0, np.abs(fd).max()))
+        q = np.array(crank_angles_for(separation, offset))
+        back = (np.subtract(separation_and_offset(*(q + h * np.array(rates))),
+                            separation_and_offset(*(q - h * np.array(rates)))) / (2 * h))
+        np.testing.assert_allclose(back, (s_dot, d_dot), atol=1e-8)
+    with pytest.raises(GripperError, match="jaws are closed"):
+        crank_rates_for(dxgrip_geometry().closed_separation, 0.0, 0.0, 0.01)
+
+
+def test_the_jaw_command_feeds_the_offset_rate_forward_to_the_cranks():
+    from drake_dxgrip.systems.jaw_command import JawCommand
+
+    jaw = JawCommand()
+    context = jaw.CreateDefaultContext()
+    jaw.GetInputPort("separation").FixValue(context, [0.044])
+    jaw.GetInputPort("offset").FixValue(context, [0.012])
+    jaw.GetInputPort("pad_angles").FixValue(context, [0.3, -0.2])
+    jaw.GetInputPort("pad_rates").FixValue(context, [1.5, -2.0])
+    q = crank_angles_for(0.044, 0.012)
+    held = jaw.GetOutputPort("desired_state").Eval(context)
+    np.testing.assert_array_equal(held, [*q, -0.3, -0.2, 0.0, 0.0, -1.5, -2.0])
+    jaw.GetInputPort("offset_rate").FixValue(context, [0.02])
+    moving = jaw.GetOutputPort("desired_state").Eval(context)
+    np.testing.assert_array_equal(moving[:4], held[:4])
+    np.testing.assert_allclose(moving[4:6], crank_rates_for(0.044, 0.012, 0.0, 0.02),
+                               rtol=1e-15)
+    assert np.abs(moving[4:6]).min() > 0.1  # rad/s: the cranks turn opposite ways
+
 
 # --------------------------------------------------------------------------- contact and sensing
 

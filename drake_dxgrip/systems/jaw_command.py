@@ -3,7 +3,7 @@ angle trajectories (SI units)."""
 
 from pydrake.systems.framework import LeafSystem
 
-from drake_dxgrip.gripper import crank_angles_for, cranks_within_limits
+from drake_dxgrip.gripper import crank_angles_for, crank_rates_for, cranks_within_limits
 
 
 class JawCommand(LeafSystem):
@@ -17,6 +17,7 @@ class JawCommand(LeafSystem):
         - offset
         - pad_angles
         - pad_rates (optional)
+        - offset_rate (optional)
         output_ports:
         - desired_state
         - beyond_limits
@@ -24,13 +25,17 @@ class JawCommand(LeafSystem):
     ``separation`` (1,) and ``offset`` (1,) metres; ``pad_angles`` (2,) radians and
     ``pad_rates`` (2,) rad/s of the upper and lower pads, both about the flange's z axis (the
     lower pad's outward normal; the upper pad's joint axis is reversed, so its joint angle is
-    the negated value); unconnected rates are zero.  ``desired_state`` (8,) in the order of
-    :data:`drake_dxgrip.gripper.ACTUATOR_NAMES`, positions then velocities (crank rates 0:
-    the actuators' PD then damps the cranks).  A separation and offset that need a crank
-    outside its joint range (say, the squeeze closing the jaws at a large offset on an object
-    that slipped out) are passed on as they are: the cranks' hard stops hold them, as on the
-    real gripper, and ``beyond_limits`` (1,) is 1 while that lasts (0 otherwise).  A pair beyond
-    the linkage's reach altogether raises :class:`~drake_dxgrip.errors.GripperError`.
+    the negated value); unconnected rates are zero.  ``offset_rate`` (1,) m/s, optional: the
+    crank rates that move the offset at that rate (the separation held), fed forward
+    (:func:`~drake_dxgrip.gripper.crank_rates_for`); unconnected, the crank rates are 0 and
+    the actuators' PD damps the cranks, which then lag a moving offset (about 0.35 mm,
+    median, along the execution's plans).  ``desired_state`` (8,) in the order of
+    :data:`drake_dxgrip.gripper.ACTUATOR_NAMES`, positions then velocities.  A separation and
+    offset that need a crank outside its joint range (say, the squeeze closing the jaws at a
+    large offset on an object that slipped out) are passed on as they are: the cranks' hard
+    stops hold them, as on the real gripper, and ``beyond_limits`` (1,) is 1 while that
+    lasts (0 otherwise).  A pair beyond the linkage's reach altogether raises
+    :class:`~drake_dxgrip.errors.GripperError`.
     """
 
     def __init__(self):
@@ -39,6 +44,7 @@ class JawCommand(LeafSystem):
         self._off = self.DeclareVectorInputPort("offset", 1)
         self._angles = self.DeclareVectorInputPort("pad_angles", 2)
         self._rates = self.DeclareVectorInputPort("pad_rates", 2)
+        self._offset_rate = self.DeclareVectorInputPort("offset_rate", 1)
         self.DeclareVectorOutputPort("desired_state", 8, self._calc)
         self.DeclareVectorOutputPort(
             "beyond_limits", 1,
@@ -52,7 +58,11 @@ class JawCommand(LeafSystem):
         q_u, q_l = self._cranks(context)
         a_u, a_l = self._angles.Eval(context)
         w_u, w_l = self._rates.Eval(context) if self._rates.HasValue(context) else (0.0, 0.0)
-        out.SetFromVector([q_u, q_l, -a_u, a_l, 0.0, 0.0, -w_u, w_l])
+        v_u = v_l = 0.0
+        if self._offset_rate.HasValue(context):
+            v_u, v_l = crank_rates_for(self._sep.Eval(context)[0], self._off.Eval(context)[0],
+                                       0.0, self._offset_rate.Eval(context)[0])
+        out.SetFromVector([q_u, q_l, -a_u, a_l, v_u, v_l, -w_u, w_l])
 
 
 class PadTrajectory(LeafSystem):
