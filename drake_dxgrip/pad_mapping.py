@@ -325,6 +325,12 @@ class _TurnsProblem:
         runs = np.split(bad, np.flatnonzero(np.diff(bad) > 1) + 1) if len(bad) else []
         return np.array([run[np.argmin(g[run])] for run in runs], int)
 
+    def near_axis_samples(self, alpha, factor=3.0):
+        """The even samples where the pad's centre is within ``factor * d_min`` of L's
+        origin: where the offset can dip fastest between constrained samples."""
+        _, c_U = self.state(alpha)
+        return np.flatnonzero(np.sum(c_U**2, axis=1) < (factor * self.d_min) ** 2)
+
     def _A(self, k):
         k = np.asarray(k)[:, None]
         A = np.where(k >= self.E[None, :], 1.0,
@@ -474,8 +480,9 @@ def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, 
     from the feasible set, a least-squares step always exists.  The constraints are imposed
     at a subset of the samples; where the result fails between them (the offset can dip
     quickly where the pad's centre passes close to L's origin), those samples join the
-    constrained ones and the solve goes on from there, up to four rounds; the result is the
-    cheapest that holds at every sample.
+    constrained ones, with every sample where the centre comes within 3 ``d_min`` of the
+    origin, and the solve goes on from there, up to four rounds; the result is the cheapest
+    that holds at every sample.
     """
     problem = _TurnsProblem(kin, vertices, fractions, rho0, theta0, q_end_need,
                             rho_max=rho_max, d_min=d_min, d_max=d_max)
@@ -492,6 +499,7 @@ def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, 
     x, best, message = x0, None, "no feasible point found by least squares on the " \
         "constraints' shortfalls"
     for rounds in range(1, 5):  # more constrained samples where a result fails between
+        problem.add_samples(problem.near_axis_samples(x))
         found = _feasible_turns(problem, x)
         if found is None:
             break
@@ -501,7 +509,7 @@ def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, 
                 best = candidate
         if len(extra) == 0:
             break
-        problem.add_samples(extra)
+        problem.add_samples(np.r_[extra, problem.near_axis_samples(candidate)])
         x = candidate
         message = f"still failing between the constrained samples after {rounds} rounds"
     x = x if best is None else best

@@ -179,7 +179,9 @@ def _straight_roll_scenario(extra=""):
 
 @pytest.mark.slow
 def test_shortening_finds_the_straight_roll():
-    scenario = _straight_roll_scenario(", optimisation_time_limit: 10")
+    # A step budget, not a time budget: 10 s of shortening fell short of 5 % on a loaded
+    # machine; 20 steps reach 2.2 %, 40 steps 0.0 % (measured).
+    scenario = _straight_roll_scenario(", optimisation_time_limit: 300, optimisation_steps: 30")
     surface, obstacles, plan = _plan(scenario)
     _check_by_rolling(scenario, surface, obstacles, plan)
     assert plan.lower_bound_m == pytest.approx(0.1, abs=1e-9)
@@ -368,7 +370,7 @@ def test_state_constraints_hold_at_every_rolled_sample():
     surface, obstacles, free = _plan_with(scenario, None)
     rolled_free = _check_by_rolling(scenario, surface, obstacles, free)
     assert rolled_free.x[:, 1].min() < -0.002
-    for extra in (", objective: feasible", ", optimisation_time_limit: 2"):
+    for extra in (", objective: feasible", ", optimisation_time_limit: 300, optimisation_steps: 6"):
         scenario = _straight_roll_scenario(extra)
         surface, obstacles, plan = _plan_with(scenario, _half_plane(-0.001))
         rolled = _check_by_rolling(scenario, surface, obstacles, plan)

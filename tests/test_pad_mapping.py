@@ -153,9 +153,9 @@ def _random_walk(seed, segments, radius=0.014):
     rng = np.random.default_rng(seed)
     path = [np.zeros(2)]
     while len(path) <= segments:
+        length = rng.uniform(0.004, 0.015)
         angle = rng.uniform(0.0, 2.0 * np.pi)
-        vertex = path[-1] + rng.uniform(0.004, 0.015) * np.array([np.cos(angle),
-                                                                    np.sin(angle)])
+        vertex = path[-1] + length * np.array([np.cos(angle), np.sin(angle)])
         if np.linalg.norm(vertex) < radius:
             path.append(vertex)
     return np.array(path)
@@ -189,26 +189,30 @@ def test_turns_jacobian_is_the_derivative_of_the_constraints():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 4, 7])
-def test_long_plans_get_turns_that_keep_the_upper_contact_on_its_pad(seed):
+@pytest.mark.parametrize(("shape", "seed"), [("ellipsoid", 0), ("ellipsoid", 4),
+                                             ("ellipsoid", 7), ("sphere", 303)])
+def test_long_plans_get_turns_that_keep_the_upper_contact_on_its_pad(shape, seed):
     # 40 random segments (0.33-0.38 m of rolling) within 14 mm of the pad's centre: the
-    # upper contact's path drifts off the upper pad unless the pad turns along the way.
-    # SLSQP from the infeasible start refused these three seeds ("positive directional
-    # derivative", "inequality constraints incompatible") although turns exist; the least
-    # squares phase finds them.  The mapping's exact pass (RK4 of the pad's centre, not the
-    # optimisation's Simpson propagation) confirms them, and for one seed the object rolled
-    # between the mapped pads (an independent integration) follows the plan.
-    surface = Ellipsoid(0.030, 0.025, 0.022)
+    # upper contact's path drifts off the upper pad, or the offset out of its range, unless
+    # the pad turns along the way.  SLSQP from the infeasible start refused the three
+    # ellipsoid seeds ("positive directional derivative", "inequality constraints
+    # incompatible") although turns exist; the least-squares phase finds them.  On the
+    # sphere the offset dipped below its bound between the constrained samples until the
+    # samples near the lower pad's axis were constrained too.  The mapping's exact pass (RK4
+    # of the pad's centre, not the optimisation's Simpson propagation) confirms them, and
+    # for one seed the object rolled between the mapped pads (an independent integration)
+    # follows the plan.
+    surface = Ellipsoid(0.030, 0.025, 0.022) if shape == "ellipsoid" else Sphere(0.022)
     X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
     traj = map_plan(surface, X_LO, _random_walk(seed, 40), offset0=0.012, step=1e-4,
                     final_lower_pad=0.5)
-    if seed == 0:
+    if (shape, seed) == ("ellipsoid", 0):
         _check_follows(surface, X_LO, traj)
     assert np.linalg.norm(traj.contact_on_upper_pad, axis=1).max() < 0.018
     assert np.abs(traj.offset.vector_values(traj.times)[0]).min() > 0.0005
     theta = (traj.upper_pad.vector_values(traj.times)[0]
              - traj.lower_pad.vector_values(traj.times)[0])
-    assert np.abs(np.diff(theta)).sum() > 0.5  # it had to turn (0.81-4.1 rad)
+    assert np.abs(np.diff(theta)).sum() > 0.5  # it had to turn (0.81-9.0 rad)
 
 
 def test_turn_free_constraints_are_the_mappings_closed_form():
