@@ -67,9 +67,9 @@ class PadCommandSource(LeafSystem):
     """Plays :class:`~drake_dxgrip.pad_mapping.PadTrajectories` into the station's external
     task inputs: outputs ``offset`` (1,) m, ``pad_angles`` (2,: upper, lower) rad,
     ``pad_rates`` (2,) rad/s and ``offset_rate`` (1,) m/s (fed forward to the cranks).  The
-    trajectories live in the context (an abstract parameter),
-    set by :meth:`set_trajectories` to start at a given time; before it and without any the
-    source holds ``offset0`` and the pad angles, after the end it holds the last values."""
+    trajectories live in the context (an abstract parameter), set by
+    :meth:`set_trajectories` to start at a given time; before it and without any the source
+    holds ``offset0`` and the pad angles, after the end it holds the last values."""
 
     def __init__(self, offset0: float, upper_pad0: float = 0.0, lower_pad0: float = 0.0):
         super().__init__()
@@ -270,8 +270,9 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
     Raises
     ------
     ScenarioError
-        An object without an analytic surface (the planner needs one), or a grasp that
-        cannot form (before simulating).
+        An object without an analytic surface (the planner needs one), ``turn_free`` with
+        an object not symmetric about its centre, or a grasp that cannot form (before
+        simulating).
     ExecutionError
         No grasp to execute from (after the settling).
     PlanningError
@@ -284,6 +285,11 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
         raise ScenarioError(f"dxgrip execute plans on the object's analytic surface; "
                             f"{scenario.object!r} has none (use sphere:, ellipsoid: or "
                             "harmonics:)")
+    if x.turn_free and turn_free_constraints(surface, RigidTransform(), [x.initial_offset, 0.0],
+                                             rho_max=1.0, d_min=0.0, d_max=1.0) is None:
+        raise ScenarioError(f"scenario field 'execution.turn_free' needs an object symmetric "
+                            f"about its centre (sphere: or ellipsoid:), got "
+                            f"{scenario.object!r}")
     start = check_grasp_can_form(scenario)
 
     builder = DiagramBuilder()

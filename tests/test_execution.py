@@ -124,6 +124,14 @@ def test_a_turn_free_plan_needs_the_direct_planner():
                                                "{method: local_local, objective: feasible}}")
     scenario = load_named_station_scenario("execute", "execution: {turn_free: true}")
     assert scenario.execution.turn_free and scenario.execution.planner.method == "direct"
+    # And an object symmetric about its centre (the constraints' closed form), before any
+    # simulation.
+    off_centre = load_named_station_scenario(
+        "execute", "object: harmonics:0.1,0.003,-0.005,0.004\n"
+                   "execution: {turn_free: true, rolling_surface: nominal}")
+    with pytest.raises(ScenarioError, match=r"execution.turn_free' needs an object symmetric "
+                                            r"about its centre .* got 'harmonics:"):
+        run_execution(off_centre)
 
 
 def test_execute_needs_an_analytic_surface():
