@@ -40,6 +40,7 @@ from drake_dxgrip.objects import object_surface
 from drake_dxgrip.pad_mapping import (
     MAX_OFFSET,
     PadTrajectories,
+    centrally_symmetric,
     map_plan,
     time_scale,
     turn_free_constraints,
@@ -285,8 +286,7 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
         raise ScenarioError(f"dxgrip execute plans on the object's analytic surface; "
                             f"{scenario.object!r} has none (use sphere:, ellipsoid: or "
                             "harmonics:)")
-    if x.turn_free and turn_free_constraints(surface, RigidTransform(), [x.initial_offset, 0.0],
-                                             rho_max=1.0, d_min=0.0, d_max=1.0) is None:
+    if x.turn_free and not centrally_symmetric(surface):
         raise ScenarioError(f"scenario field 'execution.turn_free' needs an object symmetric "
                             f"about its centre (sphere: or ellipsoid:), got "
                             f"{scenario.object!r}")

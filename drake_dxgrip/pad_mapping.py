@@ -529,6 +529,14 @@ def _plan_turns(kin, vertices, fractions, rho0, theta0, q_end_need, *, rho_max, 
     return x
 
 
+def centrally_symmetric(surface) -> bool:
+    """Whether ``surface`` is symmetric about its frame's origin (a sphere, an ellipsoid),
+    as :func:`turn_free_constraints` needs."""
+    from drake_dxgrip.geometry import Ellipsoid, Sphere
+
+    return isinstance(surface, (Sphere, Ellipsoid))
+
+
 def turn_free_constraints(surface, X_LO_start, c_U0, *, rho_max: float, d_min: float,
                           d_max: float):
     """The gripper's constraints on a plan that the mapping can follow without turning the
@@ -550,9 +558,7 @@ def turn_free_constraints(surface, X_LO_start, c_U0, *, rho_max: float, d_min: f
     - ``"offset within reach"``: ``d_max - |c_U0 + 2 (p - p0)|``;
     - ``"offset off the lower pad's axis"``: ``|c_U0 + 2 (p - p0)| - d_min``.
     """
-    from drake_dxgrip.geometry import Ellipsoid, Sphere
-
-    if not isinstance(surface, (Sphere, Ellipsoid)):
+    if not centrally_symmetric(surface):
         return None
     R0 = X_LO_start.rotation().matrix()
     p0 = X_LO_start.translation()
