@@ -83,13 +83,14 @@ L's origin).
 *Time.*  Every segment of the plan's polyline (the direct planner's are 1-15 mm long and
 turn by a median 22 deg at the vertices) is traversed with a smoothstep law, at rest at the
 vertices, where the direction of rolling jumps: every commanded rate is continuous.
-:func:`time_scale` then stretches or shrinks each phase (a roll or a turn) by the least
-factor that keeps the joints within the model's velocity limits and the acceleration limits,
-the contact speed and the upper pad's spin relative to the object within theirs.  Drake's
-TOPP-RA (``pydrake.multibody.optimization.Toppra``) was the first choice: on a 12 mm loop of
-13 segments it took a 5.6 s motion to 1.7 s, but it needs a path with a continuous tangent and
-this one stops and turns at every vertex, so it would be one TOPP-RA problem per phase (a few
-hundred per plan) for a timing of the same kind.
+:func:`time_scale` then re-times the whole path as fast as the joints' velocity and
+acceleration limits, the contact speed and the upper pad's spin relative to the object allow:
+a time-optimal path parameterization (TOPP-RA's two reachability passes), its path parameter
+the smoothstep's own time, in which the path is continuously differentiable through the
+vertices.  Drake's ``Toppra`` (``pydrake.multibody.optimization``) solves that problem for
+limits on the plant's joints and on frames' velocities in the world; the contact speed and
+the pads' relative spin are neither, so the passes are done here (tests/test_pad_mapping.py
+checks them against ``Toppra`` on the joint limits alone).
 """
 
 from __future__ import annotations
@@ -844,38 +845,104 @@ def time_scale(traj: PadTrajectories, *, crank_acceleration: float = CRANK_ACCEL
                pad_acceleration: float = PAD_ACCELERATION,
                max_contact_speed: float = 0.05,
                relative_spin_rate: float = RELATIVE_SPIN_RATE) -> PadTrajectories:
-    """The same path, each phase (a roll or a turn, at rest at both ends) stretched or shrunk
-    in time by the least factor that keeps every joint within the model's velocity limits
-    and these acceleration limits, and the contact within ``max_contact_speed`` m/s.
+    """The same path, re-timed as fast as every joint's velocity limit (the model's) and
+    acceleration limit (these), the contact speed ``max_contact_speed`` (m/s) and the upper
+    pad's spin relative to the object ``relative_spin_rate`` (rad/s) allow: a time-optimal
+    path parameterization (TOPP-RA: Pham and Pham, IEEE T-RO 2018) of the joint path.
 
-    Every phase keeps its smoothstep time law, so scaling its duration by ``lam`` divides
-    the joints' velocities by ``lam`` and their accelerations by ``lam**2``: the factor is
-    the largest of ``|v| / v_max`` and ``sqrt(|a| / a_max)`` over the phase's samples
-    (velocities exact from the mapping, accelerations by differences of them).  (Drake's
-    TOPP-RA needs a path with a continuous tangent; this one stops at every vertex of the
-    plan and changes direction there, so it would be one TOPP-RA problem per phase, for a
-    timing of the same smoothstep kind.)
+    The path parameter is the mapping's own time ``s`` (the samples ``traj.times``), in which
+    the path is continuously differentiable: every phase (a roll or a turn) starts and ends
+    at rest (``q'(s) = 0``), so the joints stop at the plan's vertices whatever ``s_dot`` is
+    there, and the plan's changes of direction need no special case.  With ``x = s_dot^2``
+    and ``u = s_ddot`` every limit is linear at each sample: ``|q'_j| sqrt(x) <= v_j``
+    (likewise the contact speed and the relative spin rate, linear combinations of the
+    path's derivatives) and ``|q''_j x + q'_j u| <= a_j``; and ``x`` changes by ``2 u ds``
+    between samples.  A backward pass bounds the largest ``x`` at each sample from which the
+    rest of the path can still meet the limits; a forward pass takes the largest ``u``
+    within them.  Each sample's admissible set is an interval found in closed form, so the
+    passes are exact for these constraints (velocities by differences of the joint path,
+    accelerations by differences of them, within each phase).
+
+    (Drake's ``Toppra`` solves the same problem but only for limits on the plant's own joint
+    velocities, accelerations and torques or on frames' velocities in the world: the contact
+    speed and the pads' relative spin are neither.)
     """
     plant = _gripper_plant()
     v_max = plant.GetVelocityUpperLimits()[[0, 2, 3, 5]]
     a_max = np.array([crank_acceleration, pad_acceleration] * 2)
     times, Q = joint_path(traj)
     Q = Q[[0, 2, 3, 5]]
-    Qd = np.gradient(Q, times, axis=1, edge_order=2)
-    Qdd = np.gradient(Qd, times, axis=1, edge_order=2)
     speed = np.linalg.norm(traj.kinematics.c_dot[:, :2], axis=1)
-    new_t = np.zeros_like(times)
-    scale = np.ones_like(times)  # d t_old / d t_new on each sample's phase
-    t_new = 0.0
+    n = len(times)
+    hi = np.full(n, np.inf)  # the largest x at each sample, by the limits at that sample
+    # Per stage k (samples k -> k + 1, in one phase): u within [a_lo + b_lo x, a_up + b_up x]
+    # for every joint at both ends of the stage (TOPP-RA's interpolation discretization: at
+    # k + 1 the state is x + 2 u ds), u unconstrained by a joint at rest on the path (its
+    # bound is on x).
+    rows = 8
+    a_lo, b_lo = np.full((n, rows), -np.inf), np.zeros((n, rows))
+    a_up, b_up = np.full((n, rows), np.inf), np.zeros((n, rows))
+    ds = np.diff(times)
     for first, last, _kind in traj.phases:
         sl = slice(first, last + 1)
-        lam = max(np.max(np.abs(Qd[:, sl]) / v_max[:, None]),
-                  np.sqrt(np.max(np.abs(Qdd[:, sl]) / a_max[:, None])),
-                  speed[sl].max() / max_contact_speed,
-                  np.abs(Qd[1, sl] + Qd[3, sl]).max() / relative_spin_rate, 1e-6)
-        new_t[sl] = t_new + (times[sl] - times[first]) * lam
-        scale[first + 1:last + 1] = 1.0 / lam
-        t_new = float(new_t[last])
+        order = 2 if last - first >= 2 else 1
+        qp = np.gradient(Q[:, sl], times[sl], axis=1, edge_order=order)
+        qpp = np.gradient(qp, times[sl], axis=1, edge_order=order)
+        rates = np.vstack([np.abs(qp) / v_max[:, None],
+                           np.abs(qp[1] + qp[3]) / relative_spin_rate,
+                           speed[sl] / max_contact_speed]).max(axis=0)
+        with np.errstate(divide="ignore"):
+            hi[sl] = np.minimum(hi[sl], 1.0 / rates**2)
+        # Coefficients (of u, of x) of each joint's acceleration at the stage's two ends.
+        two_ds = 2.0 * ds[first:last]
+        lim = np.concatenate([a_max, a_max])[:, None]
+        cu = np.vstack([qp[:, :-1], qp[:, 1:] + two_ds * qpp[:, 1:]])
+        cx = np.vstack([qpp[:, :-1], qpp[:, 1:]])
+        moving = np.abs(cu) > 1e-12
+        with np.errstate(divide="ignore", invalid="ignore"):
+            at_rest = np.where(moving, np.inf, lim / np.abs(cx))
+            inv = np.where(moving, 1.0 / cu, 0.0)
+            stages = slice(first, last)  # the phase's stages: its samples but the last
+            hi[stages] = np.minimum(hi[stages], at_rest.min(axis=0))
+            a_lo[stages] = np.where(moving, -lim * np.abs(inv), -np.inf).T
+            a_up[stages] = np.where(moving, lim * np.abs(inv), np.inf).T
+            b_lo[stages] = b_up[stages] = np.where(moving, -cx * inv, 0.0).T
+    two = np.append(2.0 * ds, np.inf)
+    # The limits' bounds on x that do not depend on the next sample: every lower bound on u
+    # below every upper one, and u >= -x / (2 ds) (x stays >= 0) below every upper bound.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for j in range(rows):
+            for i in range(rows):
+                coef = b_lo[:, j] - b_up[:, i]
+                rhs = a_up[:, i] - a_lo[:, j]
+                hi = np.minimum(hi, np.where(coef > 0.0, rhs / coef, np.inf))
+            coef = -1.0 / two - b_up[:, j]
+            hi = np.minimum(hi, np.where(coef > 0.0, a_up[:, j] / coef, np.inf))
+    hi = np.maximum(hi, 0.0)
+    # Backward: the largest x at sample k from which x_{k+1} = x_k + 2 u ds <= K[k + 1] with
+    # an admissible u (the joints' lower bounds on u are the binding ones).
+    K = np.empty(n)
+    K[-1] = hi[-1]
+    c_lo = b_lo + 1.0 / two[:, None]
+    for k in range(n - 2, -1, -1):
+        bound = hi[k]
+        for j in range(rows):
+            if c_lo[k, j] > 0.0 and np.isfinite(a_lo[k, j]):
+                bound = min(bound, (K[k + 1] / two[k] - a_lo[k, j]) / c_lo[k, j])
+        K[k] = max(bound, 0.0)
+    # Forward: the largest admissible u at every sample, from rest.
+    x = np.zeros(n)
+    for k in range(n - 1):
+        u = min(float(np.min(a_up[k] + b_up[k] * x[k])), (K[k + 1] - x[k]) / two[k])
+        x[k + 1] = min(max(x[k] + two[k] * u, 0.0), K[k + 1])
+    root = np.sqrt(x)
+    dt = 2.0 * ds / (root[:-1] + root[1:])
+    if not np.all(np.isfinite(dt)):
+        k = int(np.argmin(np.isfinite(dt)))
+        raise PlanningError(f"the time scaling stops the path at s = {times[k]:.4g} s (no "
+                            "admissible speed there)")
+    new_t = times[0] + np.concatenate([[0.0], np.cumsum(dt)])
+    scale = root  # d s / d t at each sample
 
     def rescaled(pp):
         y = pp.vector_values(times)[0]

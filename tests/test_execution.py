@@ -146,7 +146,7 @@ def test_a_turn_on_the_pad_is_executed(goal):
     """A goal mostly about the pad normal (plus whatever the settled start is off the pad's
     centre and upright: about 9 cm of rolling to correct it): planned, mapped and executed in
     the station with hydroelastic contact.  The plan ends within its tolerance of the goal;
-    the achieved pose, read from the plant, within 8 deg and 3 mm of it (measured 6.4 deg and
+    the achieved pose, read from the plant, within 8 deg and 3 mm of it (measured 6.5 deg and
     2.6 mm for the 60 deg turn, 2.9 deg / 1.4 mm with the turns of the earlier SLSQP solve of
     the same plan, 0.89 rad of turns against 0.69: open loop, the error is not a function of
     the planned turns alone; the execution issue's target of 3 deg / 2 mm is not met in

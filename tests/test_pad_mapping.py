@@ -10,7 +10,15 @@ from scipy.integrate import solve_ivp
 
 from drake_dxgrip.errors import PlanningError
 from drake_dxgrip.geometry import Ellipsoid, Sphere
-from drake_dxgrip.pad_mapping import map_plan, plan_kinematics
+from drake_dxgrip.pad_mapping import (
+    CRANK_ACCELERATION,
+    PAD_ACCELERATION,
+    _gripper_plant,
+    joint_path,
+    map_plan,
+    plan_kinematics,
+    time_scale,
+)
 from drake_dxgrip.rolling import resting_pose
 
 Z = np.array([0.0, 0.0, 1.0])
@@ -255,6 +263,38 @@ def test_turn_free_constraints_are_the_mappings_closed_form():
                                  d_max=0.028) is None
 
 
+def test_time_scaling_matches_drakes_toppra_on_the_joint_limits_alone():
+    """The time-optimal timing against Drake's own TOPP-RA (``Toppra``) on the same joint
+    path with the joint limits alone (the contact speed and the relative spin, which
+    ``Toppra`` cannot express, out of the way): the same optimum, to the differences of
+    their path derivatives (measured 1.77 s against 1.72 s, the safe side; the uniform
+    stretch of each phase that it replaced took 1.94 s)."""
+    from pydrake.multibody.optimization import Toppra
+    from pydrake.trajectories import PiecewisePolynomial
+
+    surface = Ellipsoid(0.030, 0.025, 0.022)
+    X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
+    traj = map_plan(surface, X_LO, _loop(), offset0=0.012, step=2e-4, speed=0.05,
+                    final_lower_pad=1.0)
+    ours = time_scale(traj, max_contact_speed=1e3, relative_spin_rate=1e3).duration
+    times, Q = joint_path(traj)
+    Q_dot = np.zeros_like(Q)
+    for first, last, _ in traj.phases:  # at rest at both ends of every phase
+        sl = slice(first, last + 1)
+        Q_dot[:, sl] = np.gradient(Q[:, sl], times[sl], axis=1,
+                                   edge_order=2 if last - first >= 2 else 1)
+    plant = _gripper_plant()
+    v_max = plant.GetVelocityUpperLimits()
+    a_max = np.array([CRANK_ACCELERATION, CRANK_ACCELERATION, PAD_ACCELERATION] * 2)
+    path = PiecewisePolynomial.CubicHermite(times, Q, Q_dot)  # Toppra keeps a reference
+    toppra = Toppra(path, plant, times)
+    toppra.AddJointVelocityLimit(-v_max, v_max)
+    toppra.AddJointAccelerationLimit(-a_max, a_max)
+    s = toppra.SolvePathParameterization()
+    theirs = s.end_time() - s.start_time()
+    assert theirs * 0.99 < ours < theirs * 1.05
+
+
 def test_offset_must_start_positive():
     surface = Sphere(0.02)
     with pytest.raises(PlanningError, match="initial offset must be positive"):
@@ -262,14 +302,6 @@ def test_offset_must_start_positive():
 
 
 def test_time_scaling_keeps_the_path_and_the_limits():
-    from drake_dxgrip.pad_mapping import (
-        CRANK_ACCELERATION,
-        PAD_ACCELERATION,
-        _gripper_plant,
-        joint_path,
-        time_scale,
-    )
-
     surface = Ellipsoid(0.030, 0.025, 0.022)
     X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
     traj = map_plan(surface, X_LO, _loop(), offset0=0.012, step=1e-4, speed=0.01,
