@@ -15,7 +15,9 @@ One table.  Rows:
 
 Columns: the final error against the goal (angle, contact), the plan's rolling length, the
 upper pad's total turn relative to the object (the object slips in spin by about 1.5 % of it:
-tests/test_execution.py), the motion's duration, the planning time and the whole
+tests/test_execution.py), the lower pad's total turn (it whirls wherever the upper pad's
+centre passes near its axis; the object follows it to within about a percent), the motion's
+duration, the planning time and the whole
 preparation (planning, mapping, timing), the real-time rate of the simulation (the
 preparation excluded).  Runs go ``--workers`` at a time (default 2), so the real-time
 rates are those of runs side by side.  ``--quick`` runs the first two rows only.
@@ -100,10 +102,10 @@ def main(argv=None) -> int:
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         rows = pool.map(_case, cases, chunksize=1)
     head = (f"{'case':<34} {'angle':>7} {'contact':>8} {'rolled':>7} {'rel spin':>8} "
-            f"{'motion':>7} {'plan':>6} {'prep':>6} {'rt':>5}")
+            f"{'lower':>6} {'motion':>7} {'plan':>6} {'prep':>6} {'rt':>5}")
     print(head)
-    print(f"{'':<34} {'deg':>7} {'mm':>8} {'m':>7} {'rad':>8} {'s':>7} {'s':>6} {'s':>6} "
-          f"{'x':>5}")
+    print(f"{'':<34} {'deg':>7} {'mm':>8} {'m':>7} {'rad':>8} {'rad':>6} {'s':>7} {'s':>6} "
+          f"{'s':>6} {'x':>5}")
     angles = []
     for label, d, error, _wall in rows:
         if d is None:
@@ -113,8 +115,8 @@ def main(argv=None) -> int:
                 else f"  grasp lost at {d['grasp_lost_at_s']:.1f} s")
         print(f"{label:<34} {d['error']['angle_deg']:7.2f} {d['error']['contact_m'] * 1e3:8.2f} "
               f"{d['plan']['rolling_length_m']:7.3f} {d['relative_spin_rad']:8.2f} "
-              f"{d['motion_time_s']:7.1f} {d['plan']['planning_time_s']:6.1f} "
-              f"{d['preparation_time_s']:6.1f} "
+              f"{d['lower_pad_turning_rad']:6.1f} {d['motion_time_s']:7.1f} "
+              f"{d['plan']['planning_time_s']:6.1f} {d['preparation_time_s']:6.1f} "
               f"{d['realtime_rate']:5.2f}{lost}")
         if not label.startswith(" "):
             angles.append(d["error"]["angle_deg"])
