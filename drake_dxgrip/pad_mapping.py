@@ -875,13 +875,12 @@ def time_scale(traj: PadTrajectories, *, crank_acceleration: float = CRANK_ACCEL
     speed = np.linalg.norm(traj.kinematics.c_dot[:, :2], axis=1)
     n = len(times)
     hi = np.full(n, np.inf)  # the largest x at each sample, by the limits at that sample
-    # Per stage k (samples k -> k + 1, in one phase): u within [a_lo + b_lo x, a_up + b_up x]
-    # for every joint at both ends of the stage (TOPP-RA's interpolation discretization: at
-    # k + 1 the state is x + 2 u ds), u unconstrained by a joint at rest on the path (its
-    # bound is on x).
+    # Per stage k (samples k -> k + 1, in one phase): u within [-a + b x, a + b x] for every
+    # joint at both ends of the stage (TOPP-RA's interpolation discretization: at k + 1 the
+    # state is x + 2 u ds); a = inf where a joint is at rest on the path (its bound is on x).
     rows = 8
-    a_lo, b_lo = np.full((n, rows), -np.inf), np.zeros((n, rows))
-    a_up, b_up = np.full((n, rows), np.inf), np.zeros((n, rows))
+    lim = np.concatenate([a_max, a_max])[:, None]
+    a, b = np.full((n, rows), np.inf), np.zeros((n, rows))
     ds = np.diff(times)
     for first, last, _kind in traj.phases:
         sl = slice(first, last + 1)
@@ -895,45 +894,41 @@ def time_scale(traj: PadTrajectories, *, crank_acceleration: float = CRANK_ACCEL
             hi[sl] = np.minimum(hi[sl], 1.0 / rates**2)
         # Coefficients (of u, of x) of each joint's acceleration at the stage's two ends.
         two_ds = 2.0 * ds[first:last]
-        lim = np.concatenate([a_max, a_max])[:, None]
         cu = np.vstack([qp[:, :-1], qp[:, 1:] + two_ds * qpp[:, 1:]])
         cx = np.vstack([qpp[:, :-1], qpp[:, 1:]])
         moving = np.abs(cu) > 1e-12
         with np.errstate(divide="ignore", invalid="ignore"):
-            at_rest = np.where(moving, np.inf, lim / np.abs(cx))
-            inv = np.where(moving, 1.0 / cu, 0.0)
             stages = slice(first, last)  # the phase's stages: its samples but the last
-            hi[stages] = np.minimum(hi[stages], at_rest.min(axis=0))
-            a_lo[stages] = np.where(moving, -lim * np.abs(inv), -np.inf).T
-            a_up[stages] = np.where(moving, lim * np.abs(inv), np.inf).T
-            b_lo[stages] = b_up[stages] = np.where(moving, -cx * inv, 0.0).T
+            hi[stages] = np.minimum(hi[stages],
+                                    np.where(moving, np.inf, lim / np.abs(cx)).min(axis=0))
+            a[stages] = np.where(moving, lim / np.abs(cu), np.inf).T
+            b[stages] = np.where(moving, -cx / cu, 0.0).T
     two = np.append(2.0 * ds, np.inf)
     # The limits' bounds on x that do not depend on the next sample: every lower bound on u
     # below every upper one, and u >= -x / (2 ds) (x stays >= 0) below every upper bound.
     with np.errstate(invalid="ignore", divide="ignore"):
         for j in range(rows):
             for i in range(rows):
-                coef = b_lo[:, j] - b_up[:, i]
-                rhs = a_up[:, i] - a_lo[:, j]
-                hi = np.minimum(hi, np.where(coef > 0.0, rhs / coef, np.inf))
-            coef = -1.0 / two - b_up[:, j]
-            hi = np.minimum(hi, np.where(coef > 0.0, a_up[:, j] / coef, np.inf))
+                coef = b[:, j] - b[:, i]
+                hi = np.minimum(hi, np.where(coef > 0.0, (a[:, i] + a[:, j]) / coef, np.inf))
+            coef = -1.0 / two - b[:, j]
+            hi = np.minimum(hi, np.where(coef > 0.0, a[:, j] / coef, np.inf))
     hi = np.maximum(hi, 0.0)
     # Backward: the largest x at sample k from which x_{k+1} = x_k + 2 u ds <= K[k + 1] with
     # an admissible u (the joints' lower bounds on u are the binding ones).
     K = np.empty(n)
     K[-1] = hi[-1]
-    c_lo = b_lo + 1.0 / two[:, None]
+    c_lo = b + 1.0 / two[:, None]
     for k in range(n - 2, -1, -1):
         bound = hi[k]
         for j in range(rows):
-            if c_lo[k, j] > 0.0 and np.isfinite(a_lo[k, j]):
-                bound = min(bound, (K[k + 1] / two[k] - a_lo[k, j]) / c_lo[k, j])
+            if c_lo[k, j] > 0.0 and np.isfinite(a[k, j]):
+                bound = min(bound, (K[k + 1] / two[k] + a[k, j]) / c_lo[k, j])
         K[k] = max(bound, 0.0)
     # Forward: the largest admissible u at every sample, from rest.
     x = np.zeros(n)
     for k in range(n - 1):
-        u = min(float(np.min(a_up[k] + b_up[k] * x[k])), (K[k + 1] - x[k]) / two[k])
+        u = min(float(np.min(a[k] + b[k] * x[k])), (K[k + 1] - x[k]) / two[k])
         x[k + 1] = min(max(x[k] + two[k] * u, 0.0), K[k + 1])
     root = np.sqrt(x)
     dt = 2.0 * ds / (root[:-1] + root[1:])
