@@ -1,7 +1,7 @@
 """The planning problems, timed, both methods, with OMPL's control-based planners as peers.
 
 Run:  python benchmarks/bench_planner.py [--repeats N] [--peer-budget S] [--problems A,B]
-          [--optimisation-time S] [--plot length_vs_time.png] [--pad-goals N]
+          [--optimisation-time S] [--plot length_vs_time.png] [--pad-goals N] [--room]
 
 Problem (paper_corridor, models/scenarios/planning.yaml): an ellipsoid with principal axes
 30, 30 and 20 cm in a corridor 55 cm wide and 25 cm high; start upright with its contact at the
@@ -20,6 +20,8 @@ the real final error and check free space); for direct, the first feasible plan 
 after ``--optimisation-time`` seconds of shortening (objective ``shortest``), with the rolled
 length against planning time printed (and drawn with ``--plot``); a generalisation table,
 ``pad_reorient`` with ``--pad-goals`` random goals (seeded; medians and worst cases); and
+with ``--room``, the direct plans' length against the room of the constraint they press
+against (the corridor's ceiling, which caps the tilt, and the pad's disk); and
 OMPL's RRT, EST and KPIECE1 (``ompl.control``) with the rolling kinematics as their state
 propagator, the same validity checker and tolerance, and a time budget of ``--peer-budget``
 seconds (default 10 s, at least ten times the planner's time).
@@ -67,7 +69,7 @@ def _measure(scenario, surface, obstacles, tol, start_pose, path):
     return {"solved": e_p <= tol[0] and e_a <= tol[1] and free, "position_error_m": e_p,
             "angle_error_rad": e_a, "moves": len(path) - 1,
             "rolled_m": float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()),
-            "free": free}
+            "free": free, "path": np.asarray(path)}
 
 
 def ours(scenario, surface, obstacles, tol, repeats, method="local_local",
@@ -179,6 +181,55 @@ def pad_goal_sweep(count, optimisation_time):
     print(f"planned {len(done)} of {len(rows)} goals")
 
 
+#: The room scan (``--room``): the corridor's ceiling heights (m) and the pad's disk radii (m).
+ROOM = {"paper_corridor": ("ceiling", [0.25, 0.26, 0.28, 0.30]),
+        "pad_reorient": ("disk radius", [0.018, 0.022, 0.027, 0.035])}
+
+
+def room_scan(optimisation_time):
+    """What sets the direct plans' length: each problem again with more room where its plan
+    presses (the corridor's ceiling, which caps the tilt; the pad's disk), and the share of
+    the plan's rolling within 2 mm of that constraint."""
+    print(f"\nthe direct plans' length against the room of their binding constraint "
+          f"({optimisation_time:g} s of shortening):")
+    header = (f"{'problem':<16} {'constraint':<12} {'m':>6} {'feasible m':>10} "
+              f"{'shortened m':>11} {'time s':>7} {'within 2 mm':>11}")
+    print(header)
+    print("-" * len(header))
+    for problem, (what, values) in ROOM.items():
+        for value in values:
+            text = (f"obstacles: {{corridor: {{width: 0.55, height: {value}}}}}"
+                    if problem == "paper_corridor" else
+                    f"obstacles: {{workspace: {{center: [0, 0], radius: {value}}}}}")
+            scenario = load_scenario(SCENARIO, scenario_name=problem, text=text)
+            surface = scenario.make_surface()
+            obstacles = scenario.make_obstacles(surface)
+            tol = (scenario.tolerance.position, scenario.tolerance.angle_rad)
+            (_, first), *rest = ours(scenario, surface, obstacles, tol, 1, "direct",
+                                     optimisation_time)[0]
+            if "failure" in first:
+                print(f"{problem:<16} {what:<12} {value:6.3f}  failed: {first['failure'][:60]}")
+                continue
+            last = rest[-1][1] if rest else first
+            share = _share_near(scenario, surface, obstacles, last["path"], problem, value)
+            print(f"{problem:<16} {what:<12} {value:6.3f} {first['rolled_m']:10.3f} "
+                  f"{last['rolled_m']:11.3f} {last['time_s']:7.1f} {share:11.2f}")
+
+
+def _share_near(scenario, surface, obstacles, path, problem, value, within=2e-3):
+    """The share of ``path``'s rolling with the object within ``within`` metres of the
+    ceiling (corridor) or with the contact within it of the disk's edge (pad)."""
+    rolled = roll_on_plane(surface, scenario.start_pose(surface), path)
+    if problem == "paper_corridor":
+        gap = np.array([obstacles.signed_distances_Rp(X.rotation().matrix(),
+                                                      X.translation())["ceiling"]
+                        for X in rolled.poses()])
+    else:
+        gap = value - np.linalg.norm(rolled.x, axis=1)
+    ds = np.diff(rolled.s)
+    return float(ds[gap[1:] < within].sum() / rolled.s[-1])
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
@@ -191,6 +242,9 @@ def main():
                         help="write the rolled length against planning time to this image")
     parser.add_argument("--pad-goals", type=int, default=6,
                         help="random pad_reorient goals of the generalisation table (0: none)")
+    parser.add_argument("--room", action="store_true",
+                        help="also the plans' length against the room of the constraint "
+                             "they press against (corridor ceiling, pad disk)")
     args = parser.parse_args()
     histories = {}
     for problem in args.problems.split(","):
@@ -234,6 +288,8 @@ def main():
                       f"{'':>7} {out['plane_path_length_m']:9.2f} {lower_bound:14.3f}")
     if args.pad_goals:
         pad_goal_sweep(args.pad_goals, args.optimisation_time)
+    if args.room:
+        room_scan(args.optimisation_time)
     for key, (history, lower_bound) in histories.items():
         print(f"\nrolled length against planning time, direct method, {key} (lower bound "
               f"{lower_bound:.3f} m):")

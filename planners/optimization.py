@@ -18,9 +18,15 @@ goal state: with the fixed goal contact, the full pose), and the violations ``mi
 inequalities ``g >= 0``: the signed distance of every rolled sample (every integration step) to
 the walls, the ceiling and the boxes (:meth:`planners.obstacles.Obstacles.signed_distances_batch`)
 minus a margin, and every polyline vertex inside the workspace disk (the disk is convex, so the
-whole polyline is).  They are driven to zero by scipy's trust-region least squares
-(``least_squares(method="trf")``, sparse block-diagonal Jacobian), stopped as soon as every
-piece is feasible.
+whole polyline is).  They are driven towards zero by scipy's trust-region least squares
+(``least_squares(method="trf")``, sparse block-diagonal Jacobian) until every piece is near
+feasible, then to feasibility by the Newton projection of the shortening stage (below), one
+QP per piece, elastic where a piece's linearisation has no feasible point.  Least squares
+alone converges slowly there: its inexact steps stall near 1e-8 rad of defect, and it
+approaches an active constraint from outside.  Measured side by side (first feasible plan,
+same pieces and lengths): the corridor 12.2 -> 9.1 s; under a 30 cm ceiling 34.7 -> 7.4 s
+(least squares alone missed the scenario's 30 s time limit); ``pad_reorient`` and six random
+goals, median 16.3 -> 11.0 s, worst 23.3 -> 14.5 s.
 
 Rolling and gradients: every chunk of every piece, and one perturbation of each variable it
 depends on (its start state, the control points whose basis touches it), is a lane of one
@@ -73,6 +79,13 @@ MAX_STEP = 0.3
 #: more than FEASIBLE_VIOLATION (in units of the length scale).
 FEASIBLE_DEFECT = 1e-9
 FEASIBLE_VIOLATION = 1e-10
+
+#: The least squares hands the pieces to the Newton projection (:func:`restore`, quadratic)
+#: once every one is this close to feasible.  Its inexact (lsmr) steps stall near 1e-8 rad of
+#: defect, and it reaches an active constraint from outside (the hinge ``min(0, g)`` is flat on
+#: the feasible side): under a 30 cm ceiling the corridor's pieces hovered there for 80
+#: evaluations (29 s) before all were below the thresholds above at once.
+NEAR_DEFECT, NEAR_VIOLATION = 1e-3, 1e-2
 
 
 def _wrap(a):
@@ -451,10 +464,10 @@ class _PieceSet:
             text += "; no obstacle or workspace violation"
         return text
 
-    def piece_feasible(self, z):
-        return np.array([np.abs(d).max() < FEASIBLE_DEFECT
-                         and (i.min() if i.size else 0.0) > -FEASIBLE_VIOLATION
+    def piece_feasible(self, z, defect=FEASIBLE_DEFECT, violation=FEASIBLE_VIOLATION):
+        return np.array([np.abs(d).max() < defect and (i.min() if i.size else 0.0) > -violation
                          for d, i in self.piece_residuals(z)])
+
 
 
 
@@ -465,15 +478,51 @@ class _Solved(Exception):
 
 def solve_pieces(pieces: _PieceSet, z0, *, max_evaluations: int = 80,
                  deadline: float = math.inf):
-    """Drive every piece's residuals to zero (trust-region least squares on the whole set),
-    stopping as soon as all are feasible, after ``max_evaluations`` or at the ``deadline``
-    (``time.perf_counter()`` seconds).  Returns ``(z, feasible (P,) bool)``."""
+    """Drive every piece's residuals to zero: trust-region least squares on the whole set,
+    handed to the Newton projection (:func:`restore`) once every piece is near feasible
+    (``NEAR_DEFECT``, ``NEAR_VIOLATION``), and resumed with thresholds a hundred times
+    tighter if that fails.  Each piece is kept as it was when first feasible (the pieces are
+    independent).  Stops when all are, after ``max_evaluations`` (restorations included) or
+    at the ``deadline`` (``time.perf_counter()`` seconds).  Returns ``(z, feasible (P,)
+    bool)``."""
+    z = np.array(z0, dtype=float)
+    n = pieces.n_piece
+    kept = {}
+
+    def keep(z):
+        for p in np.flatnonzero(pieces.piece_feasible(z)):
+            kept.setdefault(int(p), z[p * n: (p + 1) * n].copy())
+
+    first = pieces.evaluations
+    near = (NEAR_DEFECT, NEAR_VIOLATION)
+    while True:
+        left = max_evaluations - (pieces.evaluations - first)
+        if left <= 0 or time.perf_counter() > deadline:
+            break
+        z, close = _least_squares(pieces, z, left, deadline, near)
+        keep(z)
+        if len(kept) == pieces.P or not close:
+            break
+        restored, _ = restore(pieces, z, deadline=deadline)
+        keep(restored)
+        if len(kept) == pieces.P:
+            break
+        near = (1e-2 * near[0], 1e-2 * near[1])
+    for p, block in kept.items():
+        z[p * n: (p + 1) * n] = block
+    return z, pieces.piece_feasible(z)
+
+
+def _least_squares(pieces, z0, max_evaluations, deadline, near):
+    """scipy's trf from ``z0`` until every piece is within ``near`` (defect, violation) of
+    feasible, the evaluations are spent or the deadline passes; returns ``(z, every piece
+    within near)``."""
     best = {"z": np.array(z0, dtype=float)}
 
     def residual(z):
         r = pieces.residual(z)
         best["z"] = z.copy()
-        if pieces.piece_feasible(z).all() or time.perf_counter() > deadline:
+        if pieces.piece_feasible(z, *near).all() or time.perf_counter() > deadline:
             raise _Solved
         return r
 
@@ -484,12 +533,15 @@ def solve_pieces(pieces: _PieceSet, z0, *, max_evaluations: int = 80,
         best["z"] = sol.x
     except _Solved:
         pass
-    return best["z"], pieces.piece_feasible(best["z"])
+    return best["z"], bool(pieces.piece_feasible(best["z"], *near).all())
 
 
 #: The shortening stage's trust region (in the variables' units: the length scale for control
 #: points, radians for states): first, largest and smallest radius.
 TRUST_START, TRUST_MAX, TRUST_MIN = 0.05, 0.5, 1e-4
+#: Cost per unit of slack of an inequality in the elastic restoration QP (the step's squared
+#: norm is the rest of its objective; both in the variables' units).
+ELASTIC_PENALTY = 1e3
 #: Newton iterations the restoration of one shortening step may take.
 RESTORE_ITERATIONS = 6
 #: A shortening stage stalls when its last STALL_STEPS kept steps shortened the path by less
@@ -500,23 +552,23 @@ STALL_STEPS, STALL_FRACTION = 3, 0.01
 COARSEN_BY, COARSEST_CONTROL_POINTS = 4, 8
 
 
-def _qp_step(pieces: _PieceSet, z, radius, *, shorten: bool):
-    """A step of the shortening stage, solved as a convex QP by Clarabel (through Drake's
-    MathematicalProgram) under the linearised defects (``= -defects``) and the linearised
-    inequalities that may become active inside the box ``|step| <= radius``.  With
+def _qp_steps(pieces: _PieceSet, z, radius, *, shorten: bool):
+    """A step of every piece, each a convex QP solved by Clarabel (through Drake's
+    MathematicalProgram) under the piece's linearised defects (``= -defects``) and the
+    linearised inequalities that may become active inside the box ``|step| <= radius``.  With
     ``shorten`` the objective is the length's second-order model (:meth:`_PieceSet.
     length_model`) plus a little damping; without, the step's squared norm (a Gauss--Newton
     restoration of feasibility: the nearest point of the linearised feasible set).  Returns
-    the step, or None if the QP has no solution."""
+    one step per piece, None where the piece's QP has no solution (the pieces are
+    independent: one piece's empty linearisation does not stop the others)."""
     from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
     n = pieces.n_piece
-    prog = MathematicalProgram()
     models = pieces.length_model(z) if shorten else [None] * pieces.P
     steps = []
     for (d, ineq), (Jd, Ji), model in zip(pieces.piece_residuals(z), pieces.blocks(z), models):
+        prog = MathematicalProgram()
         x = prog.NewContinuousVariables(n)
-        steps.append(x)
         if shorten:
             _, g, H = model
             damping = 1e-2 * max(np.abs(np.diag(H)).max(), 1e-12) / radius
@@ -528,25 +580,47 @@ def _qp_step(pieces: _PieceSet, z, radius, *, shorten: bool):
         if near.any():
             prog.AddLinearConstraint(Ji[near], -ineq[near], np.full(near.sum(), np.inf), x)
         prog.AddBoundingBoxConstraint(-radius, radius, x)
-    result = ClarabelSolver().Solve(prog)
-    if not result.is_success():
-        return None
-    return np.concatenate([result.GetSolution(x) for x in steps])
+        result = ClarabelSolver().Solve(prog)
+        if not result.is_success() and not shorten and near.any():
+            # The linearised inequalities and defects have no common point in the box: the
+            # elastic form (inequalities relaxed by penalised slacks) still moves the piece
+            # towards feasibility, where the next linearisation may have one.
+            slack = prog.NewContinuousVariables(int(near.sum()))
+            prog.AddLinearCost(ELASTIC_PENALTY * np.ones(len(slack)), slack)
+            prog.AddBoundingBoxConstraint(0.0, np.inf, slack)
+            for c in prog.linear_constraints():
+                prog.RemoveConstraint(c)
+            prog.AddLinearConstraint(np.hstack([Ji[near], np.eye(len(slack))]), -ineq[near],
+                                     np.full(len(slack), np.inf), np.r_[x, slack])
+            result = ClarabelSolver().Solve(prog)
+        steps.append(result.GetSolution(x) if result.is_success() else None)
+    return steps
+
+
+def _qp_step(pieces: _PieceSet, z, radius, *, shorten: bool):
+    """:func:`_qp_steps` as one step of all the pieces, or None if any piece's QP failed."""
+    steps = _qp_steps(pieces, z, radius, shorten=shorten)
+    return None if any(s is None for s in steps) else np.concatenate(steps)
 
 
 def restore(pieces: _PieceSet, z, *, iterations: int = RESTORE_ITERATIONS,
             deadline: float = math.inf):
-    """Newton projection of ``z`` onto the feasible set (:func:`_qp_step` without
-    ``shorten``), for pieces already near it; returns ``(z, every piece feasible)``."""
+    """Newton projection of ``z`` onto the feasible set (:func:`_qp_steps` without
+    ``shorten``), for pieces already near it; a piece whose QP fails keeps its variables.
+    Returns ``(z, every piece feasible)``."""
+    n = pieces.n_piece
+    z = np.array(z, dtype=float)
     for _ in range(iterations):
-        if pieces.piece_feasible(z).all():
-            return z, True
-        if time.perf_counter() > deadline:
+        todo = ~pieces.piece_feasible(z)
+        if not todo.any() or time.perf_counter() > deadline:
             break
-        step = _qp_step(pieces, z, TRUST_MAX, shorten=False)
-        if step is None:
+        moved = False
+        for p, step in enumerate(_qp_steps(pieces, z, TRUST_MAX, shorten=False)):
+            if todo[p] and step is not None:
+                z[p * n: (p + 1) * n] += step
+                moved = True
+        if not moved:
             break
-        z = z + step
     return z, bool(pieces.piece_feasible(z).all())
 
 

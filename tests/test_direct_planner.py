@@ -82,6 +82,27 @@ def test_direct_corridor_plan_is_an_order_of_magnitude_shorter():
     assert 1.0 <= plan.lower_bound_m < plan.rolling_length_m < 20.0
 
 
+@pytest.mark.slow
+def test_corridor_under_a_higher_ceiling_is_planned_in_one_round(monkeypatch):
+    # Under a 30 cm ceiling the ellipsoid (30 cm wide) may tilt as far as it likes, and the
+    # pieces' loops grow until they press against it.  Least squares alone left three pieces
+    # within 1e-3 of feasible for 80 more evaluations (126 in all, 27 s); handed to the Newton
+    # projection once near (elastic where its linearisation is empty), all ten pieces are
+    # solved in about 25.
+    from drake_dxgrip.planners import direct
+
+    monkeypatch.setattr(direct, "ROUNDS", 1)
+    monkeypatch.setattr(direct, "MAX_EVALUATIONS", 60)
+    scenario = load_named_scenario(
+        "paper_corridor", "obstacles: {corridor: {width: 0.55, height: 0.30}}\n"
+                          "planner: {method: direct, objective: feasible, time_limit: 120}")
+    surface, obstacles, plan = _plan(scenario)
+    rolled = _check_by_rolling(scenario, surface, obstacles, plan)
+    ceiling = [obstacles.signed_distances_Rp(X.rotation().matrix(), X.translation())["ceiling"]
+               for X in rolled.poses()]
+    assert min(ceiling) < 2e-3  # the ceiling is what the solve pressed against
+
+
 def test_unknown_method_is_refused(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text("object: sphere:0.05\ngoal: {contact: [0.1, 0], rpy_deg: [0, 0, 0]}\n"
