@@ -28,15 +28,18 @@
 
 Measured (``benchmarks/bench_planner.py``, one run, this machine):
 
-- the paper's corridor: 13.6 m of rolling in 7 s, shortened to 11.3 m in 20 s (the
+- the paper's corridor: 13.6 m of rolling in 8 s, shortened to 11.2 m in 30 s (the
   local-local planner: 126 m in 2 s);
 - ``pad_reorient`` (a 90 degree turn inside an 18 mm disk, where the local-local planner
-  fails): 1.27 m in 4.5 s, shortened to 0.80 m in 19 s;
+  fails): 1.27 m in 5 s, shortened to 0.80 m in 24 s;
 - a 5 cm sphere rolled straight 0.1 m: 0.60 m, shortened to 0.103 m (the straight roll,
   0.1 m, is the shortest).
 
 The shortening is local.  It shrinks, moves and merges the loops of the first plan but does
-not change their number much: the corridor's 30 loops stay.
+not change their number much: the corridor's 30 loops stay.  The shortened plans press
+against the constraint that binds them: the corridor's ceiling (which caps the tilt at 42
+degrees) for 41 % of the rolling, the pad's edge for 43 %.  With more room they are much
+shorter: 9.4 m under a 26 cm ceiling, 0.47 m in a 27 mm disk (``bench_planner.py --room``).
 """
 
 from __future__ import annotations

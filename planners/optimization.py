@@ -503,7 +503,7 @@ def solve_pieces(pieces: _PieceSet, z0, *, max_evaluations: int = 80,
         keep(z)
         if len(kept) == pieces.P or not close:
             break
-        restored, _ = restore(pieces, z, deadline=deadline)
+        restored, _ = restore(pieces, z, deadline=deadline, elastic=True)
         keep(restored)
         if len(kept) == pieces.P:
             break
@@ -552,7 +552,7 @@ STALL_STEPS, STALL_FRACTION = 3, 0.01
 COARSEN_BY, COARSEST_CONTROL_POINTS = 4, 8
 
 
-def _qp_steps(pieces: _PieceSet, z, radius, *, shorten: bool):
+def _qp_steps(pieces: _PieceSet, z, radius, *, shorten: bool, elastic: bool = False):
     """A step of every piece, each a convex QP solved by Clarabel (through Drake's
     MathematicalProgram) under the piece's linearised defects (``= -defects``) and the
     linearised inequalities that may become active inside the box ``|step| <= radius``.  With
@@ -581,7 +581,7 @@ def _qp_steps(pieces: _PieceSet, z, radius, *, shorten: bool):
             prog.AddLinearConstraint(Ji[near], -ineq[near], np.full(near.sum(), np.inf), x)
         prog.AddBoundingBoxConstraint(-radius, radius, x)
         result = ClarabelSolver().Solve(prog)
-        if not result.is_success() and not shorten and near.any():
+        if not result.is_success() and elastic and not shorten and near.any():
             # The linearised inequalities and defects have no common point in the box: the
             # elastic form (inequalities relaxed by penalised slacks) still moves the piece
             # towards feasibility, where the next linearisation may have one.
@@ -604,7 +604,7 @@ def _qp_step(pieces: _PieceSet, z, radius, *, shorten: bool):
 
 
 def restore(pieces: _PieceSet, z, *, iterations: int = RESTORE_ITERATIONS,
-            deadline: float = math.inf):
+            deadline: float = math.inf, elastic: bool = False):
     """Newton projection of ``z`` onto the feasible set (:func:`_qp_steps` without
     ``shorten``), for pieces already near it; a piece whose QP fails keeps its variables.
     Returns ``(z, every piece feasible)``."""
@@ -615,7 +615,8 @@ def restore(pieces: _PieceSet, z, *, iterations: int = RESTORE_ITERATIONS,
         if not todo.any() or time.perf_counter() > deadline:
             break
         moved = False
-        for p, step in enumerate(_qp_steps(pieces, z, TRUST_MAX, shorten=False)):
+        for p, step in enumerate(_qp_steps(pieces, z, TRUST_MAX, shorten=False,
+                                           elastic=elastic)):
             if todo[p] and step is not None:
                 z[p * n: (p + 1) * n] += step
                 moved = True
