@@ -128,6 +128,14 @@ def _row(name, planner, r, lower_bound):
             f"{r['moves']:7d} {r.get('bound', ''):>7} {r['rolled_m']:9.2f} {lower_bound:14.3f}")
 
 
+def _problem(name, text=None):
+    """The named scenario of ``planning.yaml`` (``text`` merged over it), its surface and its
+    obstacles."""
+    scenario = load_scenario(SCENARIO, scenario_name=name, text=text)
+    surface = scenario.make_surface()
+    return scenario, surface, scenario.make_obstacles(surface)
+
+
 def random_pad_goals(count, seed=0, smallest_turn_deg=60.0):
     """``count`` goal orientations (roll-pitch-yaw, degrees) for ``pad_reorient``, drawn
     uniformly (seeded) among turns of at least ``smallest_turn_deg``."""
@@ -155,10 +163,8 @@ def pad_goal_sweep(count, optimisation_time):
     print("-" * len(header))
     rows = []
     for rpy in random_pad_goals(count):
-        scenario = load_scenario(SCENARIO, scenario_name="pad_reorient", text=(
-            f"goal: {{contact: [0, 0], rpy_deg: {rpy.tolist()}}}"))
-        surface = scenario.make_surface()
-        obstacles = scenario.make_obstacles(surface)
+        scenario, surface, obstacles = _problem(
+            "pad_reorient", f"goal: {{contact: [0, 0], rpy_deg: {rpy.tolist()}}}")
         turn = np.degrees(rotation_angle(np.eye(3),
                                          scenario.goal_pose(surface).rotation().matrix()))
         found, history = ours(scenario, surface, obstacles, tol, 1, "direct", optimisation_time)
@@ -201,9 +207,7 @@ def room_scan(optimisation_time):
             text = (f"obstacles: {{corridor: {{width: 0.55, height: {value}}}}}"
                     if problem == "paper_corridor" else
                     f"obstacles: {{workspace: {{center: [0, 0], radius: {value}}}}}")
-            scenario = load_scenario(SCENARIO, scenario_name=problem, text=text)
-            surface = scenario.make_surface()
-            obstacles = scenario.make_obstacles(surface)
+            scenario, surface, obstacles = _problem(problem, text)
             tol = (scenario.tolerance.position, scenario.tolerance.angle_rad)
             (_, first), *rest = ours(scenario, surface, obstacles, tol, 1, "direct",
                                      optimisation_time)[0]
@@ -249,9 +253,7 @@ def main():
     histories = {}
     for problem in args.problems.split(","):
         tolerances, bounds = PROBLEMS[problem]
-        scenario = load_scenario(SCENARIO, scenario_name=problem)
-        surface = scenario.make_surface()
-        obstacles = scenario.make_obstacles(surface)
+        scenario, surface, obstacles = _problem(problem)
 
         def is_valid(p_xy, R, surface=surface, obstacles=obstacles):
             X = resting_pose(surface, p_xy, R)

@@ -83,8 +83,8 @@ FEASIBLE_VIOLATION = 1e-10
 #: The least squares hands the pieces to the Newton projection (:func:`restore`, quadratic)
 #: once every one is this close to feasible.  Its inexact (lsmr) steps stall near 1e-8 rad of
 #: defect, and it reaches an active constraint from outside (the hinge ``min(0, g)`` is flat on
-#: the feasible side): under a 30 cm ceiling the corridor's pieces hovered there for 80
-#: evaluations (29 s) before all were below the thresholds above at once.
+#: the feasible side): under a 30 cm ceiling the corridor's pieces hovered there for about 100
+#: evaluations (27 s) before all were below the thresholds above at once.
 NEAR_DEFECT, NEAR_VIOLATION = 1e-3, 1e-2
 
 
@@ -467,9 +467,6 @@ class _PieceSet:
     def piece_feasible(self, z, defect=FEASIBLE_DEFECT, violation=FEASIBLE_VIOLATION):
         return np.array([np.abs(d).max() < defect and (i.min() if i.size else 0.0) > -violation
                          for d, i in self.piece_residuals(z)])
-
-
-
 
 
 class _Solved(Exception):

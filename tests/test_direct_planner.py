@@ -86,9 +86,9 @@ def test_direct_corridor_plan_is_an_order_of_magnitude_shorter():
 def test_corridor_under_a_higher_ceiling_is_planned_in_one_round(monkeypatch):
     # Under a 30 cm ceiling the ellipsoid (30 cm wide) may tilt as far as it likes, and the
     # pieces' loops grow until they press against it.  Least squares alone left three pieces
-    # within 1e-3 of feasible for 80 more evaluations (126 in all, 27 s); handed to the Newton
-    # projection once near (elastic where its linearisation is empty), all ten pieces are
-    # solved in about 25.
+    # within 1e-3 of feasible for about 100 more evaluations (126 in all, 27 s); handed to
+    # the Newton projection once near (elastic where its linearisation is empty), all ten
+    # pieces are solved in about 25.
     from drake_dxgrip.planners import direct
 
     monkeypatch.setattr(direct, "ROUNDS", 1)
