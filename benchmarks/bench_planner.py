@@ -128,6 +128,12 @@ def _row(name, planner, r, lower_bound):
             f"{r['moves']:7d} {r.get('bound', ''):>7} {r['rolled_m']:9.2f} {lower_bound:14.3f}")
 
 
+def _print_header(header):
+    """A table's header line and its rule."""
+    print(header)
+    print("-" * len(header))
+
+
 def _problem(name, text=None):
     """The named scenario of ``planning.yaml`` (``text`` merged over it), its surface and its
     obstacles."""
@@ -159,8 +165,7 @@ def pad_goal_sweep(count, optimisation_time):
           f"{optimisation_time:g} s of shortening:")
     header = (f"{'goal rpy deg':<26} {'turn deg':>8} {'feasible s':>10} {'m':>7} "
               f"{'shortened s':>11} {'m':>7} {'solved':>7}")
-    print(header)
-    print("-" * len(header))
+    _print_header(header)
     rows = []
     for rpy in random_pad_goals(count):
         scenario, surface, obstacles = _problem(
@@ -200,8 +205,7 @@ def room_scan(optimisation_time):
           f"({optimisation_time:g} s of shortening):")
     header = (f"{'problem':<16} {'constraint':<12} {'m':>6} {'feasible m':>10} "
               f"{'shortened m':>11} {'time s':>7} {'within 2 mm':>11}")
-    print(header)
-    print("-" * len(header))
+    _print_header(header)
     for problem, (what, values) in ROOM.items():
         for value in values:
             text = (f"obstacles: {{corridor: {{width: 0.55, height: {value}}}}}"
@@ -265,8 +269,7 @@ def main():
         header = (f"{'tolerance':<10} {'planner':<24} {'time s':>8} {'solved':>7} "
                   f"{'pos err mm':>11} {'ang err deg':>12} {'moves':>7} {'bound':>7} "
                   f"{'rolled m':>9} {'lower bound m':>14}")
-        print(header)
-        print("-" * len(header))
+        _print_header(header)
         for name, tol in tolerances.items():
             for method in ("local_local", "direct"):
                 rows, history = ours(scenario, surface, obstacles, tol, args.repeats, method,
