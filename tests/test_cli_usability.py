@@ -167,6 +167,25 @@ def test_progress_off_a_terminal_shows_where_a_run_stopped_early():
     assert len(lines) == 2 and "t = 1.5 s of 20.0 s" in lines[-1]
 
 
+def _read_all(leader):
+    """Everything written to a pseudo-terminal whose follower end is closed.
+
+    One ``os.read`` returns what the line discipline has passed on so far, which can
+    be a part of it; read until the closed follower ends the stream (Linux raises
+    EIO, other systems return nothing)."""
+    select = pytest.importorskip("select")
+    chunks = []
+    while select.select([leader], [], [], 5.0)[0]:
+        try:
+            chunk = os.read(leader, 1 << 16)
+        except OSError:
+            break
+        if not chunk:
+            break
+        chunks.append(chunk)
+    return b"".join(chunks).decode()
+
+
 def test_progress_on_a_terminal_is_one_bar_as_wide_as_the_terminal():
     pty = pytest.importorskip("pty")
     fcntl, termios, struct = (pytest.importorskip(m) for m in ("fcntl", "termios", "struct"))
@@ -179,7 +198,7 @@ def test_progress_on_a_terminal_is_one_bar_as_wide_as_the_terminal():
             time.sleep(0.01)
         progress.close()
         terminal.flush()
-        drawn = os.read(leader, 1 << 16).decode()
+    drawn = _read_all(leader)
     os.close(leader)
     redraws = [r for r in re.split(r"[\r\n]+", drawn) if r]
     assert redraws and all(len(r) <= 60 for r in redraws), redraws
