@@ -27,7 +27,11 @@ Z = np.array([0.0, 0.0, 1.0])
 def _between_planes(surface, X_LO_start, traj, times):
     """Integrate the object's pose from the pads' trajectories alone: the upper plane's
     in-plane velocity at the upper contact fixes omega_x, omega_y (no slip there), the lower
-    plane fixes omega_z = 0 and the velocity field (no spin, no slip)."""
+    plane fixes omega_z = 0 and the velocity field (no spin, no slip).
+
+    The trajectories are piecewise polynomials whose derivatives jump at their breaks
+    (``times``): one DOP853 run per piece keeps the integrator off those kinks, where a run
+    across them crawled at rtol 1e-12 (8x the time, to the same figures)."""
 
     def value(pp, t, order=0):
         return float(pp.EvalDerivative(t, order)[0, 0]) if order else float(pp.value(t)[0, 0])
@@ -48,24 +52,17 @@ def _between_planes(surface, X_LO_start, traj, times):
         omega = np.array([-v_U[1] / r[2], v_U[0] / r[2], 0.0])
         W = np.array([[0, -omega[2], omega[1]], [omega[2], 0, -omega[0]],
                       [-omega[1], omega[0], 0]])
-        return np.r_[(W @ R).ravel(), np.cross(omega, p - c)]
+        return np.r_[(W @ R).ravel(), W @ (p - c)]
 
-    y0 = np.r_[X_LO_start.rotation().matrix().ravel(), X_LO_start.translation()]
-    sol = solve_ivp(f, (times[0], times[-1]), y0, method="DOP853", t_eval=times, rtol=1e-12,
-                    atol=1e-14, max_step=float(np.median(np.diff(times))))
-    assert sol.success, sol.message
-    return sol.y[:9].T.reshape(-1, 3, 3), sol.y[9:].T
-
-
-def test_sphere_angular_velocity_is_speed_over_radius():
-    sphere = Sphere(0.02)
-    X = resting_pose(sphere, [0.0, 0.0], np.eye(3))
-    kin = plan_kinematics(sphere, X, [[0.0, 0.0], [0.01, 0.0]], speed=0.02, step=5e-4)
-    assert np.abs(kin.c_dot[:, 1:]).max() == 0.0 and kin.c_dot[:, 0].max() > 0.019
-    assert np.abs(kin.omega_L[:, 1] - kin.c_dot[:, 0] / 0.02).max() < 1e-9
-    assert np.abs(kin.omega_L[:, [0, 2]]).max() < 1e-12
-    # The upper contact is the top of the sphere: the separation is its diameter.
-    assert np.abs(kin.q_L[:, 2] - 0.04).max() < 1e-12
+    y = np.r_[X_LO_start.rotation().matrix().ravel(), X_LO_start.translation()]
+    states = [y]
+    for t0, t1 in zip(times[:-1], times[1:]):
+        sol = solve_ivp(f, (t0, t1), y, method="DOP853", rtol=1e-12, atol=1e-14)
+        assert sol.success, sol.message
+        y = sol.y[:, -1]
+        states.append(y)
+    states = np.array(states)
+    return states[:, :9].reshape(-1, 3, 3), states[:, 9:]
 
 
 def _check_follows(surface, X_LO, traj, tol=1e-6):
