@@ -2,6 +2,7 @@
 
 Run:  python benchmarks/bench_planner.py [--repeats N] [--peer-budget S] [--problems A,B]
           [--optimisation-time S] [--plot length_vs_time.png] [--pad-goals N] [--room]
+          [--ceiling-bound 64x20,128x40,256x80]
 
 Problem (paper_corridor, models/scenarios/planning.yaml): an ellipsoid with principal axes
 30, 30 and 20 cm in a corridor 55 cm wide and 25 cm high; start upright with its contact at the
@@ -21,7 +22,9 @@ after ``--optimisation-time`` seconds of shortening (objective ``shortest``), wi
 length against planning time printed (and drawn with ``--plot``); a generalisation table,
 ``pad_reorient`` with ``--pad-goals`` random goals (seeded; medians and worst cases); and
 with ``--room``, the direct plans' length against the room of the constraint they press
-against (the corridor's ceiling, which caps the tilt, and the pad's disk); and
+against (the corridor's ceiling, which caps the tilt, and the pad's disk), with the ceiling's
+lower bound beside the corridor's; the corridor's ceiling bound
+(:mod:`planners.length_bound`) on the meshes of ``--ceiling-bound``; and
 OMPL's RRT, EST and KPIECE1 (``ompl.control``) with the rolling kinematics as their state
 propagator, the same validity checker and tolerance, and a time budget of ``--peer-budget``
 seconds (default 10 s, at least ten times the planner's time).
@@ -40,6 +43,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from drake_dxgrip.planners.length_bound import ceiling_length_bound  # noqa: E402
 from drake_dxgrip.planners.rolling_planner import (  # noqa: E402
     PlannerSettings,
     plan_rolling,
@@ -204,7 +208,7 @@ def room_scan(optimisation_time):
     print(f"\nthe direct plans' length against the room of their binding constraint "
           f"({optimisation_time:g} s of shortening):")
     header = (f"{'problem':<16} {'constraint':<12} {'m':>6} {'feasible m':>10} "
-              f"{'shortened m':>11} {'time s':>7} {'within 2 mm':>11}")
+              f"{'shortened m':>11} {'time s':>7} {'within 2 mm':>11} {'bound m':>8}")
     _print_header(header)
     for problem, (what, values) in ROOM.items():
         for value in values:
@@ -220,8 +224,45 @@ def room_scan(optimisation_time):
                 continue
             last = rest[-1][1] if rest else first
             share = _share_near(scenario, surface, obstacles, last["path"], problem, value)
+            try:  # the ceiling's bound (128 x 40 mesh); none for the disk, or no cap
+                bound = (f"{_ceiling_bound(scenario, surface, value, (128, 40), tol).length_m:8.3f}"
+                         if problem == "paper_corridor" else "")
+            except PlanningError:
+                bound = f"{'no cap':>8}"
             print(f"{problem:<16} {what:<12} {value:6.3f} {first['rolled_m']:10.3f} "
-                  f"{last['rolled_m']:11.3f} {last['time_s']:7.1f} {share:11.2f}")
+                  f"{last['rolled_m']:11.3f} {last['time_s']:7.1f} {share:11.2f} {bound}")
+
+
+def _ceiling_bound(scenario, surface, height, mesh, tolerance=(0.0, 0.0)):
+    """:func:`ceiling_length_bound` of a corridor scenario under a ceiling at ``height``, for
+    plans that end within ``tolerance`` (metres, radians) of its goal."""
+    return ceiling_length_bound(
+        surface, height, scenario.start_pose(surface).rotation().matrix(),
+        scenario.goal_pose(surface).rotation().matrix(),
+        np.subtract(scenario.goal.contact, scenario.start.contact),
+        position_tolerance=tolerance[0], angle_tolerance=tolerance[1], sectors=mesh[0],
+        rings=mesh[1])
+
+
+def ceiling_bound_table(meshes):
+    """The corridor's ceiling bound (planners.length_bound) on nested meshes, for the goal
+    exactly and within each tolerance: it rises as the mesh is refined, and every value is a
+    lower bound on the rolling of any plan that ends there."""
+    scenario, surface, obstacles = _problem("paper_corridor")
+    height = obstacles.corridor.height
+    print(f"\npaper_corridor: lower bound on the rolling from the ceiling at {height:g} m "
+          "(calibration on a polar mesh of the tilt cap), metres:")
+    columns = {"exact": (0.0, 0.0), **TOLERANCES}
+    _print_header(f"{'mesh':<10} {'triangles':>9} {'m per m':>8} "
+                  + " ".join(f"{name:>8}" for name in columns) + f" {'time s':>7}")
+    for mesh in meshes:
+        t0 = time.perf_counter()
+        bounds = [_ceiling_bound(scenario, surface, height, mesh, tol)
+                  for tol in columns.values()]
+        print(f"{f'{mesh[0]}x{mesh[1]}':<10} {bounds[0].triangles:9d} "
+              f"{bounds[0].metres_per_metre:8.3f} "
+              + " ".join(f"{b.length_m:8.3f}" for b in bounds)
+              + f" {time.perf_counter() - t0:7.1f}")
 
 
 def _share_near(scenario, surface, obstacles, path, problem, value, within=2e-3):
@@ -253,9 +294,15 @@ def main():
     parser.add_argument("--room", action="store_true",
                         help="also the plans' length against the room of the constraint "
                              "they press against (corridor ceiling, pad disk)")
+    parser.add_argument("--ceiling-bound", default="64x20,128x40,256x80",
+                        help="meshes (sectors x rings) of the corridor's ceiling bound table "
+                             "('' for none; 512x160 takes about 10 min)")
     args = parser.parse_args()
+    if args.ceiling_bound:
+        ceiling_bound_table([tuple(int(n) for n in m.split("x"))
+                             for m in args.ceiling_bound.split(",")])
     histories = {}
-    for problem in args.problems.split(","):
+    for problem in filter(None, args.problems.split(",")):
         tolerances, bounds = PROBLEMS[problem]
         scenario, surface, obstacles = _problem(problem)
 

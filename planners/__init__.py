@@ -4,5 +4,6 @@
 (``planner.method``): the paper's local-local planner (``local``, ``loops``) along a
 collision-free configuration path (``sampling``), or short pieces solved directly
 (``direct``, ``optimization``).  ``obstacles`` and ``convex`` check poses; ``scenario`` is the
-planning scenario's schema.
+planning scenario's schema; ``length_bound`` bounds from below how far a spheroid under a
+ceiling must roll.
 """

@@ -40,6 +40,10 @@ not change their number much: the corridor's 30 loops stay.  The shortened plans
 against the constraint that binds them: the corridor's ceiling (which caps the tilt at 42
 degrees) for 41 % of the rolling, the pad's edge for 43 %.  With more room they are much
 shorter: 9.4 m under a 26 cm ceiling, 0.47 m in a 27 mm disk (``bench_planner.py --room``).
+What the ceiling allows at best is bounded by :mod:`planners.length_bound`: no corridor plan
+within 1 % of the goal rolls less than 9.78 m (0.1 %: 10.01 m), so the corridor's 11.2 m is
+within 15 % of it; with more room the plans are further from their bound (26 cm: 9.4 m
+against 7.0 m).
 """
 
 from __future__ import annotations

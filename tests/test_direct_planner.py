@@ -77,9 +77,21 @@ def test_direct_plans_other_large_turns_in_the_pad(seed):
 def test_direct_corridor_plan_is_an_order_of_magnitude_shorter():
     scenario = load_named_scenario("paper_corridor", "planner: {method: direct}")
     surface, obstacles, plan = _plan(scenario)
-    _check_by_rolling(scenario, surface, obstacles, plan)
+    rolled = _check_by_rolling(scenario, surface, obstacles, plan)
     # The local-local plan of the same problem rolls 126 m (test_rolling_planner).
     assert 1.0 <= plan.lower_bound_m < plan.rolling_length_m < 20.0
+    # The ceiling's bound (planners.length_bound), coarse here: no plan beats it, and its
+    # slack never falls along the rolled plan (the plan is where the tilt presses
+    # against the cap, unlike a random walk).
+    from drake_dxgrip.planners.length_bound import ceiling_length_bound
+
+    bound = ceiling_length_bound(surface, 0.25, plan.start_pose.rotation().matrix(),
+                                 plan.goal_pose.rotation().matrix(),
+                                 np.asarray(scenario.goal.contact) - scenario.start.contact,
+                                 sectors=64, rings=20)
+    assert 9.0 < bound.length_m < plan.rolling_length_m
+    slack = bound.slack(rolled.x, [X.rotation().matrix()[:2, 2] for X in rolled.poses()])
+    assert (np.maximum.accumulate(slack) - slack).max() < 1e-7
 
 
 @pytest.mark.slow
