@@ -10,6 +10,13 @@ with the best degree of a small sweep on the same samples.  ``--plot`` writes th
 fits of growing prefixes of the samples against exploration time.
 
     python benchmarks/bench_exploration.py [--duration 20] [--plot bench_exploration.png]
+
+``--speed N`` prints only the speed table instead (issue 14): on the scenario's ellipsoid and
+N more (seeded), the real-time rate of ``dxgrip explore`` against ``dxgrip simulate`` (the
+station alone, same object, plant config and duration), run one after the other, with the
+ratio's median and worst.
+
+    python benchmarks/bench_exploration.py --speed 4 [--speed-duration 6]
 """
 
 from __future__ import annotations
@@ -78,11 +85,65 @@ def _run(job):
             "other": (other, other_error)}
 
 
+def speed_objects(count: int, seed: int = 0) -> list[str]:
+    """The scenario's ellipsoid and ``count`` more (seeded): semi-axes 28-35, 22-28 and 19-23
+    mm, the sizes the explore scenarios grasp."""
+    rng = np.random.default_rng(seed)
+    objects = ["ellipsoid:0.03,0.025,0.022"]
+    for _ in range(count):
+        a, b, c = rng.uniform([0.028, 0.022, 0.019], [0.035, 0.028, 0.023])
+        objects.append(f"ellipsoid:{a:.4f},{b:.4f},{c:.4f}")
+    return objects
+
+
+def speed_table(count: int, duration: float, scenario_name: str = "explore") -> None:
+    """Exploration's real-time rate against the bare station's (issue 14's targets: a ratio
+    >= 0.6 and >= 1x real time): for each object, ``dxgrip simulate`` (the station alone: same
+    object, plant config and duration, no gait, no reconstruction) and ``dxgrip explore``,
+    one after the other in this process (nothing else running), order alternating."""
+    from drake_dxgrip.runs import run_exploration, simulate
+    from drake_dxgrip.scenario import load_named_station_scenario
+
+    print(f"\nspeed: {scenario_name!r}, {duration:g} s simulated per run, runs one at a time")
+    _header = (f"{'object':34s} {'station RT':>10s} {'explore RT':>10s} {'ratio':>6s} "
+               f"{'explore wall s':>14s}")
+    print(_header)
+    print("-" * len(_header))
+    ratios, rates = [], []
+    for i, spec in enumerate(speed_objects(count)):
+        scenario = load_named_station_scenario(scenario_name, text=f"{{object: '{spec}'}}")
+        scenario.duration = duration
+        runs = {}
+        for which in (("station", "explore") if i % 2 == 0 else ("explore", "station")):
+            t0 = time.perf_counter()
+            if which == "station":
+                simulate(scenario)
+            else:
+                run_exploration(scenario, duration=duration)
+            runs[which] = time.perf_counter() - t0
+        station_rt, explore_rt = duration / runs["station"], duration / runs["explore"]
+        ratios.append(explore_rt / station_rt)
+        rates.append(explore_rt)
+        print(f"{spec:34s} {station_rt:10.2f} {explore_rt:10.2f} {ratios[-1]:6.2f} "
+              f"{runs['explore']:14.1f}")
+    print(f"{'median':34s} {'':10s} {np.median(rates):10.2f} {np.median(ratios):6.2f}")
+    print(f"{'worst':34s} {'':10s} {min(rates):10.2f} {min(ratios):6.2f}")
+    print("RT: simulated seconds per wall second of the whole run (building the diagram "
+          "included); targets: ratio >= 0.6, explore RT >= 1.")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=20.0)
     parser.add_argument("--plot", help="PNG of the error against exploration time")
+    parser.add_argument("--speed", type=int, default=None, metavar="N",
+                        help="only the speed table: the scenario's ellipsoid and N more "
+                             "(seeded), exploration against the bare station")
+    parser.add_argument("--speed-duration", type=float, default=6.0)
     args = parser.parse_args(argv)
+    if args.speed is not None:
+        speed_table(args.speed, args.speed_duration)
+        return 0
     jobs = [(label, name, text, args.duration) for label, name, text, _ in RUNS]
     start = time.perf_counter()
     with ProcessPoolExecutor(max_workers=len(jobs)) as pool:
