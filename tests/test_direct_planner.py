@@ -88,8 +88,10 @@ def test_direct_corridor_plan_is_an_order_of_magnitude_shorter():
     bound = ceiling_length_bound(surface, 0.25, plan.start_pose.rotation().matrix(),
                                  plan.goal_pose.rotation().matrix(),
                                  np.asarray(scenario.goal.contact) - scenario.start.contact,
+                                 position_tolerance=scenario.tolerance.position,
+                                 angle_tolerance=scenario.tolerance.angle_rad,
                                  sectors=64, rings=20)
-    assert 9.0 < bound.length_m < plan.rolling_length_m
+    assert 8.5 < bound.length_m < plan.rolling_length_m
     slack = bound.slack(rolled.x, [X.rotation().matrix()[:2, 2] for X in rolled.poses()])
     assert (np.maximum.accumulate(slack) - slack).max() < 1e-7
 
