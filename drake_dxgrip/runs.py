@@ -479,8 +479,9 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     watch = _GraspWatch(diagram, plant, scenario, grasp, stop_when_lost=True)
 
     def monitor(root):
-        if math.isnan(recon.initial_time(recon_context)):
-            poses[round(root.get_time(), 9)] = plant.EvalBodyPoseInWorld(plant_context, body)
+        # The object's pose at every step: the estimate's start and end are compared with
+        # the poses at their own times.
+        poses[round(root.get_time(), 9)] = plant.EvalBodyPoseInWorld(plant_context, body)
         if not beyond and limits_port.Eval(root)[0] > 0.5:
             beyond.append(root.get_time())
         return watch(root)
@@ -503,7 +504,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
         X_OE = poses[round(t0, 9)].inverse() @ recon.GetOutputPort(
             "initial_estimate").Eval(recon_context)
         X_WE = recon.GetOutputPort("estimated_pose").Eval(recon_context)
-        X_WE_true = plant.EvalBodyPoseInWorld(plant_context, body) @ X_OE
+        X_WE_true = poses[round(recon.estimate_time(recon_context), 9)] @ X_OE
         drift = (float(np.linalg.norm(X_WE.translation() - X_WE_true.translation())),
                  float((X_WE_true.rotation().inverse() @ X_WE.rotation()).ToAngleAxis()
                        .angle()))

@@ -36,9 +36,9 @@ from drake_dxgrip.rolling import solve_angular_velocity
 
 # Layout of the "estimate" discrete-state group.
 _INIT, _O, _R, _COUNT, _PTS, _W = 0, slice(1, 4), slice(4, 13), 13, slice(14, 20), slice(20, 23)
-# The estimate's start: time, and X_WE there (o, R column-major).
-_T0, _O0, _R0 = 23, slice(24, 27), slice(27, 36)
-_NX = 36
+# The estimate's start: time, and X_WE there (o, R column-major); the estimate's own time.
+_T0, _O0, _R0, _T = 23, slice(24, 27), slice(27, 36), 36
+_NX = 37
 
 
 def deepest_contact_point(surface, n_W, line_tolerance: float | None = None,
@@ -242,8 +242,16 @@ class ShapeReconstructor(LeafSystem):
         x0[_R0] = x0[_R]
         x0[_T0] = np.nan
         x0[_PTS] = np.nan
+        x0[_T] = np.nan
         self._estimate = self.DeclareDiscreteState(x0)
         self._covered = self.DeclareDiscreteState(len(self._directions))
+        # With sampled output ports the plant reports the contact results (and reaction
+        # forces) of its last step, computed from the state before that step: the estimate
+        # then runs one step behind, on the state those results belong to, kept here.
+        self._lagged = bool(plant.has_sampled_output_ports())
+        self._previous = (self.DeclareDiscreteState(np.full(plant.num_multibody_states(),
+                                                            np.nan))
+                          if self._lagged else None)
         self._regularization = regularization
         self._weighting = check_weighting(weighting)
         self._fit = None
@@ -327,6 +335,11 @@ class ShapeReconstructor(LeafSystem):
         """Time (s) of the state the estimate started from; NaN before it has."""
         return float(self._x(context)[_T0])
 
+    def estimate_time(self, context) -> float:
+        """Time (s) of the state the current estimate is of (a step before the context's
+        with sampled output ports); NaN before it has started."""
+        return float(self._x(context)[_T])
+
     def _pose(self, context, o, R) -> RigidTransform:
         x = self._x(context)
         return RigidTransform(RotationMatrix(x[R].reshape(3, 3, order="F")), x[o])
@@ -396,9 +409,17 @@ class ShapeReconstructor(LeafSystem):
         return math.sqrt(normal_force * depth / (math.pi * modulus * radius))
 
     def _update(self, context, state):
-        if context.get_time() < self._start_time - 1e-12:
+        now = context.get_time()
+        plant_state = self._state_port.Eval(context)
+        if self._lagged:  # the state the sampled contact results belong to
+            previous = context.get_discrete_state(self._previous).get_value().copy()
+            state.get_mutable_discrete_state(self._previous).SetFromVector(plant_state)
+            now, plant_state = now - self._period, previous
+            if np.isnan(plant_state[0]):
+                return
+        if now < self._start_time - 1e-12:
             return
-        self._plant.SetPositionsAndVelocities(self._scratch, self._state_port.Eval(context))
+        self._plant.SetPositionsAndVelocities(self._scratch, plant_state)
         points, extra, force = self._contacts(context)
         if self._force_port.HasValue(context):
             force = float(self._force_port.Eval(context)[0])
@@ -413,7 +434,7 @@ class ShapeReconstructor(LeafSystem):
             x[_INIT] = 1.0
             x[_O] = x[_O0] = 0.5 * (points[0] + points[1])
             x[_R] = x[_R0] = np.eye(3).ravel(order="F")
-            x[_T0] = context.get_time()
+            x[_T0] = now
         # The object's angular velocity now, from the pads' material velocities at the contacts.
         velocities = []
         for pad, c in zip(self._pads, points):
@@ -428,7 +449,7 @@ class ShapeReconstructor(LeafSystem):
                                    float(w_lower @ n_W))
         o = x[_O].copy()
         R = x[_R].reshape(3, 3, order="F")
-        if x[_T0] < context.get_time() - 1e-12:
+        if x[_T0] < now - 1e-12:
             # Propagate from the previous update over the step that led to this state: a
             # discrete plant's velocities are those of the step ending now (q_k = q_{k-1} +
             # dt N(q) v_k), so these rates belong to that interval.
@@ -438,7 +459,7 @@ class ShapeReconstructor(LeafSystem):
             R = exp_so3(w, dt) @ R
             u, _, vt = np.linalg.svd(R)
             R = u @ vt
-        x[_O], x[_R], x[_W] = o, R.ravel(order="F"), w
+        x[_O], x[_R], x[_W], x[_T] = o, R.ravel(order="F"), w, now
 
         # Sample at the estimate of this instant.
         if grasped:

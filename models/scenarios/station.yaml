@@ -68,6 +68,11 @@ explore:
   R_WF_rpy_deg: [0, 0, 0]
   grasp: {grasp_force: 5.0, admittance: 0.02}
   duration: 20.0
+  # The sensors and the reconstructor read the contact results and reaction forces of the
+  # plant's last step (the reconstructor then runs a step behind, on the state they belong
+  # to) instead of recomputing them from the new state: 15-20 % less wall time, the same
+  # reconstruction (bench_exploration.py --speed; README, "Exploring an object").
+  plant_config: {use_sampled_output_ports: true}
   exploration:
     contacts: contact_results
     # Degree 4 and a fixed lambda: on these dense, strongly correlated samples GCV picks lambda
@@ -92,6 +97,7 @@ explore_tactile:
   grasp: {grasp_force: 5.0, admittance: 0.02}
   ft_sensor: {noise_std_force: 0.2, noise_std_torque: 0.002, seed: 0}
   duration: 20.0
+  plant_config: {use_sampled_output_ports: true}   # as in explore
   exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
                 speed: 0.04, sweep_radius: 0.017}
 
@@ -107,6 +113,7 @@ explore_cone:
   R_WF_rpy_deg: [0, 0, 0]
   grasp: {grasp_force: 5.0, admittance: 0.02}
   duration: 20.0
+  plant_config: {use_sampled_output_ports: true}   # as in explore
   exploration: {contacts: contact_results, degree: 4, regularization: "1e-6",
                 weighting: directions, speed: 0.04, sweep_radius: 0.017}
 
