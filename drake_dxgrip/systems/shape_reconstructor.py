@@ -138,6 +138,12 @@ class ShapeReconstructor(LeafSystem):
     solved with ``regularization`` when evaluated; NaN while it cannot be, e.g. too little
     coverage: :meth:`get_fit` gives the accumulator itself, whose ``solve`` says why).
 
+    If the plant has sampled output ports, its contact results (and the reaction forces
+    behind the tactile inputs) are those of its last step, computed from the state before
+    that step: the reconstructor then keeps that state and estimates on it, one step behind
+    the Context (:meth:`estimate_time`); read against the newer state they bias the samples
+    (0.82 % rms became 1.23 % on the explore scenario's ellipsoid).
+
     All of that lives in the Context (discrete and abstract state, changed by a periodic
     unrestricted update at ``period``).  The optional sink is outside it (e.g. a recorder of
     the raw samples): a Context copied and re-simulated hands its samples to the sink again.
