@@ -33,8 +33,9 @@ a polar triangulation covering the cap, the cone constraint at each triangle's t
 solved by Clarabel through Drake's ``MathematicalProgram``.  ``1 / mu`` is then the most the
 contact can advance per metre of rolling, in the long run.  ``J`` varies inside a triangle,
 so the constraint is re-checked afterwards at seven points of every triangle and the bound
-divided by the worst value found (``> 1`` by ~1e-4): the bound holds for the function
-computed, up to ``J``'s variation between those points (second order in the mesh size).
+divided by the worst value found (1 + less than 1e-8 on every mesh measured): the bound holds
+for the function computed, up to ``J``'s variation between those points (second order in the
+mesh size).
 
 Measured for the corridor (1 m along it, from upright to the goal tilted 20 degrees;
 ``bench_planner.py``; the last mesh took 3 min a solve):
