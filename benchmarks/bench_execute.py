@@ -1,6 +1,7 @@
 """Plans executed by DxGrip-II open loop (drake_dxgrip.execution): how far from the goal, and why.
 
     python benchmarks/bench_execute.py [--workers N] [--random N] [--seed S] [--quick]
+                                       [--free-turn]
 
 One table.  Rows:
 
@@ -21,6 +22,8 @@ duration, the planning time and the whole
 preparation (planning, mapping, timing), the real-time rate of the simulation (the
 preparation excluded).  Runs go ``--workers`` at a time (default 2), so the real-time
 rates are those of runs side by side.  ``--quick`` runs the first two rows only.
+``--free-turn`` runs every case with ``execution: {free_turn: true}`` (the planner free in the
+turn about the pad normal).
 """
 
 import argparse
@@ -66,6 +69,8 @@ def main(argv=None) -> int:
     parser.add_argument("--random", type=int, default=4, help="random goals (seeded)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--free-turn", action="store_true",
+                        help="every case with execution: {free_turn: true}")
     args = parser.parse_args(argv)
 
     def goal(rpy, extra=""):
@@ -98,6 +103,10 @@ def main(argv=None) -> int:
                    [goal(base), "pad_contact: {friction_scale: 1.3}"]),
                   ("  pads' resolution hint 4 mm", "execute",
                    [goal(base), "pad_contact: {resolution_hint: 0.004}"])]
+    if args.free_turn:
+        more = "execution: {free_turn: true}"
+        cases = [(label, name, ([] if text is None else [text] if isinstance(text, str)
+                                else list(text)) + [more]) for label, name, text in cases]
     t0 = time.perf_counter()
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         rows = pool.map(_case, cases, chunksize=1)

@@ -47,7 +47,7 @@ from drake_dxgrip.pad_mapping import (
 )
 from drake_dxgrip.planners.obstacles import Obstacles
 from drake_dxgrip.planners.rolling_planner import plan_rolling
-from drake_dxgrip.planners.sampling import rotation_angle
+from drake_dxgrip.planners.sampling import nearest_turn_about_z, rotation_angle
 from drake_dxgrip.planners.scenario import ObstaclesSpec, WorkspaceSpec
 from drake_dxgrip.rolling import resting_pose
 from drake_dxgrip.runs import _GraspWatch, _MeshcatSession, advance, make_simulator
@@ -114,19 +114,8 @@ class PadCommandSource(LeafSystem):
 def best_lower_pad_angle(R_LO_start, R_GO_goal) -> float:
     """The final lower pad angle ``phi`` (rad, in ``(-pi, pi]``) for which the rolling from
     ``R_LO_start`` to ``Rz(-phi) R_GO_goal`` is the least rotation (geodesic angle)."""
-    R0 = np.asarray(R_LO_start)
-    Rg = np.asarray(R_GO_goal)
-
-    def angle(phi):
-        return rotation_angle(R0, RotationMatrix.MakeZRotation(-phi).matrix() @ Rg)
-
-    grid = np.linspace(-np.pi, np.pi, 721)
-    best = grid[int(np.argmin([angle(p) for p in grid]))]
-    from scipy.optimize import minimize_scalar
-
-    res = minimize_scalar(angle, bounds=(best - 0.01, best + 0.01), method="bounded",
-                          options={"xatol": 1e-10})
-    return float((res.x + np.pi) % (2.0 * np.pi) - np.pi)
+    phi = -nearest_turn_about_z(R_LO_start, R_GO_goal)
+    return np.pi if phi <= -np.pi else phi
 
 
 #: The turn-free plan keeps the upper contact within this fraction of the upper pad's radius
@@ -356,10 +345,17 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
                 surface, X_LO_start, _Rz(-phi0).matrix()[:2, :2] @ [x.initial_offset, 0.0],
                 rho_max=TURN_FREE_MARGIN * x.upper_pad_radius,
                 d_min=0.0, d_max=MAX_OFFSET - 0.001)
+        # free_turn: a goal at the pad's centre stays there when the lower pad turns, so any
+        # turn about its normal will do, and the lower pad's final turn makes up the rest.
+        free_yaw = x.free_turn
         plan = plan_rolling(surface, X_LO_start, X_LO_goal, obstacles,
                             position_tolerance=x.position_tolerance,
                             angle_tolerance=np.radians(x.angle_tolerance_deg),
-                            settings=x.planner, state_constraints=gripper)
+                            settings=x.planner, state_constraints=gripper,
+                            free_goal_yaw=free_yaw)
+        if free_yaw:
+            phi_goal = best_lower_pad_angle(plan.predicted_final_pose.rotation().matrix(),
+                                            R_GO_goal)
         traj = map_plan(surface, X_LO_start, plan.plane_path, offset0=x.initial_offset,
                         lower_pad0=phi0, upper_pad0=0.0, speed=x.max_contact_speed,
                         step=2e-4, upper_pad_radius=x.upper_pad_radius,

@@ -157,6 +157,15 @@ class ExecutionSpec:
     # to 2.8 / 3.7 rad, but the plans are longer (0.94 m against 0.78 / 0.71 m) and end no
     # closer (13.7 / 22.7 deg against 8.8 / 20.4 deg), so it is off by default.
     turn_free: bool = False
+    # Let the planner end the rolling at any turn about the pad normal (the final turn of the
+    # lower pad takes whatever is left; planners.direct, free_goal_yaw), for goals at the pad's
+    # centre only (elsewhere the goal contact would turn with the pad).  Measured
+    # (bench_execute.py, two side by side): the plans are shorter (execute 0.78 -> 0.75 m,
+    # execute_sphere 0.70 -> 0.67 m, a 60 deg turn 9.1 -> 6.3 cm) but not closer: the nine
+    # goals' median 6.5 deg either way, the worst 25.5 -> 14.1 deg, the named scenarios'
+    # contacts 1.7 / 3.9 -> 4.4 / 6.1 mm off, the -60 deg turn 3.3 -> 6.0 deg (its upper pad
+    # turns 3.1 rad relative to the object instead of 1.0).  So it is off by default.
+    free_turn: bool = False
     # The planner (drake_dxgrip.planners.scenario.PlannerSpec: method "direct" plans in a
     # pad-sized workspace).  The shortening stage stops after 40 steps (about 10 s here), so
     # that a scenario plans the same on every machine; the time limit is only a backstop.
@@ -389,6 +398,15 @@ def validate_station_scenario(s: StationScenario) -> None:
                             f"the local-local planner's loops cannot take them), got "
                             f"{x.planner.method!r}")
     radius = float(np.hypot(*x.goal_contact))
+    if x.free_turn and x.planner.method != "direct":
+        raise ScenarioError(f"scenario field 'execution.free_turn' needs execution.planner."
+                            f"method 'direct', got {x.planner.method!r}")
+    if x.free_turn and radius > x.position_tolerance:
+        raise ScenarioError(
+            f"scenario field 'execution.free_turn' needs the goal contact at the pad's centre "
+            f"(within execution.position_tolerance, {x.position_tolerance * 1e3:.3g} mm); "
+            f"execution.goal_contact {x.goal_contact} m is {radius * 1e3:.3g} mm from it, and "
+            "would turn with the lower pad")
     if radius > x.lower_pad_radius:
         raise ScenarioError(f"scenario field 'execution.goal_contact' {x.goal_contact} m is "
                             f"{radius * 1e3:.3g} mm from the lower pad's centre, beyond "

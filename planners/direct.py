@@ -20,6 +20,10 @@
    exact feasibility, and a step is kept only if the path is feasible and shorter.  A stalled
    stage is refitted with fewer control points per piece, which is how loops are removed.
    ``RollingPlan.length_history`` records the length against planning time.
+   With ``free_goal_yaw`` the goal's turn about the plane's normal is free (a plane that
+   turns about its normal itself, as the gripper's lower pad): the configuration path heads
+   for the goal turned to the nearest the start, and the goal's defect in psi is dropped, so
+   the plan need only reach the goal's contact on the plane and on the object.
 4. The plane path is rolled from the start pose with the adaptive integrator of
    :mod:`drake_dxgrip.rolling`.  Every sampled pose is checked against every obstacle and
    the final pose against the goal and its tolerances.  A plan that fails either is never
@@ -62,7 +66,7 @@ from drake_dxgrip.planners.optimization import (
     shorten_pieces,
     solve_pieces,
 )
-from drake_dxgrip.planners.sampling import rotation_angle
+from drake_dxgrip.planners.sampling import nearest_turn_about_z, rotation_angle
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_dxgrip.errors import GeometryError, PlanningError, RollingError
@@ -113,7 +117,8 @@ def _guess(surface, start, goal, shape, rho, rng, jitter):
     return C, _choose_charts(surface, states)
 
 
-def _joined(surface, obstacles, shape, states, solved, state_constraints=None):
+def _joined(surface, obstacles, shape, states, solved, state_constraints=None,
+            free_goal_yaw=False):
     """The solved pieces as one piece (:meth:`PathShape.joined`) from the start to the goal:
     the waypoints' states become chunk states, free to move.  Returns ``(pieces, z)``."""
     n = len(solved)
@@ -126,12 +131,13 @@ def _joined(surface, obstacles, shape, states, solved, state_constraints=None):
         charts.extend(solved[i][3])
     pieces = _PieceSet(surface, obstacles, shape.joined(n), [states[0]], [states[-1]],
                        [charts], margin=MARGIN * surface.inner_radius,
-                       scale=surface.inner_radius, state_constraints=state_constraints)
+                       scale=surface.inner_radius, state_constraints=state_constraints,
+                       free_goal_psi=[free_goal_yaw])
     return pieces, pieces.pack([C], [S])
 
 
 def _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
-                  angle_tolerance, state_constraints=None):
+                  angle_tolerance, state_constraints=None, free_yaw=False):
     """Step 3 of the module docstring: roll ``path`` from ``start`` (adaptive, 1e-10) and
     check every sample and the end (:func:`~planners.rolling_planner._pose_error`); returns
     ``(X_final, position error m, angle error rad)`` or raises PlanningError."""
@@ -154,11 +160,12 @@ def _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
         if why:
             raise PlanningError(why)
     X_final = rolled.X_PO
-    pos_err, ang_err = _pose_error(surface, X_final, X_goal)
+    pos_err, ang_err = _pose_error(surface, X_final, X_goal, free_yaw)
     if pos_err > position_tolerance or ang_err > angle_tolerance:
         raise PlanningError(
             f"the direct plan, rolled from the start, ends {pos_err * 1e3:.3g} mm and "
-            f"{np.rad2deg(ang_err):.3g} deg from the goal, outside the tolerance "
+            f"{np.rad2deg(ang_err):.3g} deg{' of tilt' if free_yaw else ''} from the goal, "
+            "outside the tolerance "
             f"({position_tolerance * 1e3:.3g} mm, {np.rad2deg(angle_tolerance):.3g} deg)")
     return X_final, pos_err, ang_err
 
@@ -176,9 +183,13 @@ def violated_state_constraints(state_constraints, R, p, xy, what):
 
 
 def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance: float,
-                angle_tolerance: float, settings, progress=None, state_constraints=None):
+                angle_tolerance: float, settings, progress=None, state_constraints=None,
+                free_goal_yaw=False):
     """A :class:`~planners.rolling_planner.RollingPlan` made as the module docstring says
-    (``method`` ``"direct"``).  ``settings`` is the scenario's ``planner`` (its
+    (``method`` ``"direct"``).  With ``free_goal_yaw`` the goal's turn about the plane's
+    normal is free: the configuration path heads for the goal turned to the nearest the start
+    about that normal (which keeps its contact point), and the goal's last defect in psi is
+    dropped.  ``settings`` is the scenario's ``planner`` (its
     ``time_limit`` and ``seed`` are used).  Raises :class:`PlanningError` naming the cause:
     the checks of :func:`~planners.rolling_planner.plan_rolling` (tolerances, start and goal,
     no collision-free path), pieces not solved in the time limit or the rounds (with their
@@ -187,6 +198,11 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
 
     t0 = time.perf_counter()
     deadline = t0 + settings.time_limit
+    if free_goal_yaw:  # the goal turned about the plane's normal to the nearest the start
+        R_goal = X_PO_goal.rotation().matrix()
+        theta = nearest_turn_about_z(X_PO_start.rotation().matrix(), R_goal)
+        X_PO_goal = RigidTransform(RotationMatrix.MakeZRotation(theta) @
+                                   RotationMatrix(R_goal), X_PO_goal.translation())
     start, goal, X_start, X_goal, waypoints = _endpoints_and_waypoints(
         surface, X_PO_start, X_PO_goal, obstacles, position_tolerance, angle_tolerance,
         settings, (surface.inner_radius, PIECE_STEP_RAD), t0, progress)
@@ -225,7 +241,8 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
         pieces = _PieceSet(surface, obstacles, shape, [states[i] for i in todo],
                            [states[i + 1] for i in todo], charts,
                            margin=MARGIN * surface.inner_radius, scale=surface.inner_radius,
-                           state_constraints=state_constraints)
+                           state_constraints=state_constraints,
+                           free_goal_psi=[free_goal_yaw and i == n_pieces - 1 for i in todo])
         z0 = pieces.pack([C for C, _ in guesses],
                          [[np.r_[s.u, s.psi] for s in st] for _, st in guesses])
         try:
@@ -259,7 +276,8 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
     history = [(time.perf_counter() - t0, rolled_length(path))]
     initial = None
     if settings.effective_objective == "shortest" and settings.optimisation_time_limit > 0:
-        pieces, z = _joined(surface, obstacles, shape, states, solved, state_constraints)
+        pieces, z = _joined(surface, obstacles, shape, states, solved, state_constraints,
+                            free_goal_yaw)
 
         def on_step(length):
             history.append((time.perf_counter() - t0, length))
@@ -272,7 +290,8 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
         shortened = pieces.vertices(z)[0]
         try:
             checked = _check_rolled(surface, obstacles, start, shortened, X_goal,
-                                    position_tolerance, angle_tolerance, state_constraints)
+                                    position_tolerance, angle_tolerance, state_constraints,
+                                    free_goal_yaw)
             if len(history) > 1:  # a step was kept: the plan changed
                 path, initial = shortened, path
         except PlanningError as exc:
@@ -288,7 +307,7 @@ def plan_direct(surface, X_PO_start, X_PO_goal, obstacles, *, position_tolerance
                                      "rolling the plan to check it")
     if checked is None:
         checked = _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
-                                angle_tolerance, state_constraints)
+                                angle_tolerance, state_constraints, free_goal_yaw)
     X_final, pos_err, ang_err = checked
     return RollingPlan(
         surface=surface, start_pose=X_start, goal_pose=X_goal, plane_path=path,

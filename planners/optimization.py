@@ -235,7 +235,7 @@ class _PieceSet:
     lanes of the same integration, and the Jacobian is block-diagonal (sparse)."""
 
     def __init__(self, surface, obstacles, shape: PathShape, starts, goals, chunk_charts, *,
-                 margin, scale, state_constraints=None):
+                 margin, scale, state_constraints=None, free_goal_psi=None):
         self.surface, self.obstacles, self.shape = surface, obstacles, shape
         self.lanes = _Lanes(surface)
         self.max_step = MAX_STEP * surface.inner_radius
@@ -245,6 +245,11 @@ class _PieceSet:
         self.charts = np.array(chunk_charts, dtype=int).reshape(self.P, shape.chunks)
         self.margin, self.scale = margin, scale
         self.state_constraints = state_constraints
+        # Per piece: whether its goal's psi is free (the goal is then the contact on the
+        # object and on the plane, any turn about the plane's normal): its last defect is
+        # not a residual.
+        self.free_goal_psi = (np.zeros(self.P, bool) if free_goal_psi is None
+                              else np.asarray(free_goal_psi, bool).reshape(self.P))
         self.n_ctrl = 2 * (shape.control_points - 2)
         self.n_piece = self.n_ctrl + 3 * (shape.chunks - 1)
         self.layout = _lane_layout(shape, self.B, self.n_ctrl)
@@ -318,7 +323,9 @@ class _PieceSet:
         k = sd.shape[1]
         sd = sd.reshape(n_steps, P, G, m, k) / self.scale - self.margin / self.scale
         self._key, self.evaluations = key, self.evaluations + 1
-        self._cache = (res.reshape(P, G, m, 3), sd)
+        res = res.reshape(P, G, m, 3)
+        res[self.free_goal_psi, -1, :, 2] = 0.0  # a free goal psi has no defect
+        self._cache = (res, sd)
         return self._cache
 
     def _workspace(self, z):
@@ -346,7 +353,8 @@ class _PieceSet:
             ineq = sd[:, p, :, 0].ravel()
             if ws is not None:
                 ineq = np.r_[ineq, ws[p][0]]
-            out.append((res[p, :, 0].ravel(), ineq))
+            d = res[p, :, 0].ravel()
+            out.append((d[:-1] if self.free_goal_psi[p] else d, ineq))
         return out
 
     def residual(self, z):
@@ -381,7 +389,7 @@ class _PieceSet:
             Ji = Ji.reshape(-1, self.n_piece)
             if ws is not None:
                 Ji = np.vstack([Ji, ws[p][1]])
-            blocks.append((Jd, Ji))
+            blocks.append((Jd[:-1] if self.free_goal_psi[p] else Jd, Ji))
         return blocks
 
     def unpack(self, z):
@@ -642,7 +650,8 @@ def coarsen(pieces: _PieceSet, z, control_points: int):
         out_S.append(S)
     new = _PieceSet(pieces.surface, pieces.obstacles, new_shape, pieces.starts, pieces.goals,
                     pieces.charts, margin=pieces.margin, scale=pieces.scale,
-                    state_constraints=pieces.state_constraints)
+                    state_constraints=pieces.state_constraints,
+                    free_goal_psi=pieces.free_goal_psi)
     return new, new.pack(out_C, out_S)
 
 

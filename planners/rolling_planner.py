@@ -215,12 +215,17 @@ def _no_path_message(exc: NoConfigurationPath, sampling_time: float, time_limit:
             f"{MAX_SAMPLING_TIME:g} s")
 
 
-def _pose_error(surface, X_a: RigidTransform, X_b: RigidTransform):
-    """Contact-point distance on the plane (m) and orientation geodesic angle (rad)."""
+def _pose_error(surface, X_a: RigidTransform, X_b: RigidTransform, free_yaw: bool = False):
+    """Contact-point distance on the plane (m) and orientation geodesic angle (rad); with
+    ``free_yaw``, the least angle over turns about the plane's normal, which is the angle
+    between the normal's directions in the two object frames."""
     c_a = state_from_pose(surface, X_a, resting_tolerance=1e-6).x
     c_b = state_from_pose(surface, X_b, resting_tolerance=1e-6).x
-    return float(np.linalg.norm(c_a - c_b)), rotation_angle(
-        X_a.rotation().matrix(), X_b.rotation().matrix())
+    R_a, R_b = X_a.rotation().matrix(), X_b.rotation().matrix()
+    if free_yaw:
+        cos = float(np.clip(R_a[2] @ R_b[2], -1.0, 1.0))  # rows 2: the plane's z in O
+        return float(np.linalg.norm(c_a - c_b)), float(np.arccos(cos))
+    return float(np.linalg.norm(c_a - c_b)), rotation_angle(R_a, R_b)
 
 
 def _xy_bounds(obstacles: Obstacles, p_start, p_goal, margin):
@@ -292,6 +297,7 @@ def plan_rolling(
     settings: PlannerSpec | None = None,
     progress: Callable[[int, int, str], None] | None = None,
     state_constraints: Callable | None = None,
+    free_goal_yaw: bool = False,
 ) -> RollingPlan:
     """Plan a rolling motion of ``surface`` from ``X_PO_start`` to ``X_PO_goal`` among
     ``obstacles``: the final contact point within ``position_tolerance`` metres of the goal's
@@ -311,6 +317,11 @@ def plan_rolling(
     of the solve, and the returned plan is checked against them at every sample, with the
     start and the goal.  For example the upper pad's reach of the execution issue.
 
+    ``free_goal_yaw`` (method ``direct`` only): any turn of the goal about the plane's normal
+    will do (the angle tolerance is then on the angle between the normal's directions in O,
+    the tilt); ``X_PO_goal``'s own turn only seeds the search.  For a plane that can turn
+    about its normal itself, as the gripper's lower pad.
+
     Raises :class:`PlanningError` naming the cause and the numbers: start or goal in
     collision or violating a state constraint, an object that fits the corridor in no
     orientation, no collision-free path, a tolerance beyond the move budget, or the time
@@ -325,7 +336,11 @@ def plan_rolling(
         return plan_direct(surface, X_PO_start, X_PO_goal, obstacles,
                            position_tolerance=position_tolerance,
                            angle_tolerance=angle_tolerance, settings=budget, progress=progress,
-                           state_constraints=state_constraints)
+                           state_constraints=state_constraints,
+                           free_goal_yaw=free_goal_yaw)
+    if free_goal_yaw:
+        raise PlanningError("free_goal_yaw needs planner.method 'direct'; the method is "
+                            f"{budget.method!r}")
     if budget.effective_objective == "shortest":
         raise PlanningError("objective 'shortest' needs planner.method 'direct' (only it has a "
                             f"shortening stage); the method is {budget.method!r}")

@@ -137,6 +137,14 @@ def rotation_angle(R_a, R_b) -> float:
     return float(np.arctan2(sin_part, cos_part))
 
 
+def nearest_turn_about_z(R_from, R_to) -> float:
+    """The angle ``theta`` (rad, in ``(-pi, pi]``) for which ``Rz(theta) R_to`` is nearest
+    ``R_from`` (least geodesic angle): it maximises ``trace(R_from^T Rz(theta) R_to) =
+    cos(theta) (M00 + M11) + sin(theta) (M01 - M10) + M22`` with ``M = R_to R_from^T``."""
+    M = np.asarray(R_to) @ np.asarray(R_from).T
+    return float(np.arctan2(M[0, 1] - M[1, 0], M[0, 0] + M[1, 1]))
+
+
 # --------------------------------------------------------------------------------------------
 # OMPL's global state: log and seed
 # --------------------------------------------------------------------------------------------

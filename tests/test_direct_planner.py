@@ -423,3 +423,40 @@ def test_state_constraints_need_the_direct_method():
     scenario = load_scenario(text="object: sphere:0.05\ngoal: {contact: [0.1, 0]}\n")
     with pytest.raises(PlanningError, match="state_constraints need planner.method 'direct'"):
         _plan_with(scenario, _half_plane(-0.01))
+
+
+@pytest.mark.slow
+def test_a_free_goal_yaw_is_reached_by_the_straight_roll():
+    # The straight roll's goal turned 90 degrees about the plane's normal: with the yaw fixed
+    # that turn takes loops (holonomy), with it free the straight roll (0.1 m) reaches the
+    # goal's tilt, and the shortening finds it.
+    scenario = _straight_roll_scenario(", optimisation_time_limit: 300, optimisation_steps: 40")
+    surface = scenario.make_surface()
+    obstacles = scenario.make_obstacles(surface)
+    X_goal = scenario.goal_pose(surface)
+    R_goal = RotationMatrix.MakeZRotation(np.pi / 2) @ X_goal.rotation()
+    from pydrake.math import RigidTransform
+    X_goal = RigidTransform(R_goal, X_goal.translation())
+    plan = plan_rolling(surface, scenario.start_pose(surface), X_goal, obstacles,
+                        position_tolerance=scenario.tolerance.position,
+                        angle_tolerance=scenario.tolerance.angle_rad,
+                        settings=scenario.planner, free_goal_yaw=True)
+    rolled = roll_on_plane(surface, scenario.start_pose(surface), plan.plane_path)
+    contact = state_from_pose(surface, rolled.X_PO, resting_tolerance=1e-6).x
+    assert np.linalg.norm(contact - [0.1, 0.0]) <= scenario.tolerance.position
+    R_end = rolled.X_PO.rotation().matrix()
+    # The plane's normal in O (the tilt) is the goal's; the turn about it is not.
+    tilt = np.arccos(np.clip(R_end[2] @ R_goal.matrix()[2], -1.0, 1.0))
+    assert tilt <= scenario.tolerance.angle_rad
+    assert rotation_angle(R_end, R_goal.matrix()) > 10 * scenario.tolerance.angle_rad
+    assert plan.angle_error_rad == pytest.approx(tilt, abs=1e-6)
+    assert plan.rolling_length_m <= 1.05 * 0.1
+
+
+def test_a_free_goal_yaw_needs_the_direct_method():
+    scenario = load_scenario(text="object: sphere:0.05\ngoal: {contact: [0.1, 0]}\n")
+    surface = scenario.make_surface()
+    with pytest.raises(PlanningError, match="free_goal_yaw needs planner.method 'direct'"):
+        plan_rolling(surface, scenario.start_pose(surface), scenario.goal_pose(surface),
+                     scenario.make_obstacles(surface), position_tolerance=0.001,
+                     angle_tolerance=0.01, free_goal_yaw=True)

@@ -117,6 +117,19 @@ def test_a_goal_contact_off_the_pad_is_refused_before_simulating():
         load_named_station_scenario("execute", "execution: {goal_contact: [0.025, 0.0]}")
 
 
+def test_a_free_turn_needs_the_goal_at_the_pad_centre_and_the_direct_planner():
+    scenario = load_named_station_scenario("execute", "execution: {free_turn: true}")
+    assert scenario.execution.free_turn
+    with pytest.raises(ScenarioError, match=r"execution.free_turn' needs the goal contact at "
+                                            r"the pad's centre .* is 3 mm from it"):
+        load_named_station_scenario("execute", "execution: {free_turn: true, "
+                                               "goal_contact: [0.003, 0.0]}")
+    with pytest.raises(ScenarioError, match=r"execution.free_turn' needs execution.planner."
+                                            r"method 'direct', got 'local_local'"):
+        load_named_station_scenario("execute", "execution: {free_turn: true, planner: "
+                                               "{method: local_local, objective: feasible}}")
+
+
 def test_a_turn_free_plan_needs_the_direct_planner():
     with pytest.raises(ScenarioError, match=r"execution.turn_free' needs execution.planner."
                                             r"method 'direct' .* got 'local_local'"):

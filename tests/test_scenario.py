@@ -474,20 +474,21 @@ def fields_not_set(every, default, schema, path=""):
 
 def test_one_of_everything_sets_every_field_of_the_station_schema():
     """OneOfEverything every field but the conveyor (a run of another kind, mode C, which
-    its grasp cannot hold) and execution.turn_free (it needs the direct planner, and
-    OneOfEverything's execution planner is the local-local one, not the default; tested in
-    tests/test_execution.py), ModeC every field of the conveyor."""
+    its grasp cannot hold) and execution.turn_free and execution.free_turn (they need the
+    direct planner, and OneOfEverything's execution planner is the local-local one, not the
+    default; tested in tests/test_execution.py), ModeC every field of the conveyor."""
     defaults = load_station_scenario(STATION_TESTS, name="Defaults")
     every = load_station_scenario(STATION_TESTS, name="OneOfEverything")
-    assert fields_not_set(every, defaults, StationScenario) == ["execution.turn_free",
-                                                                "conveyor"]
+    assert fields_not_set(every, defaults, StationScenario) == [
+        "execution.turn_free", "execution.free_turn", "conveyor"]
     mode_c = load_station_scenario(STATION_TESTS, name="ModeC")
     assert fields_not_set(mode_c.conveyor, ConveyorSpec(), ConveyorSpec) == []
     # The walk sees a field left at its default.
     every.exploration.seed = defaults.exploration.seed
     every.R_WF_rpy_deg = list(defaults.R_WF_rpy_deg)
     assert fields_not_set(every, defaults, StationScenario) == [
-        "R_WF_rpy_deg", "exploration.seed", "execution.turn_free", "conveyor"]
+        "R_WF_rpy_deg", "exploration.seed", "execution.turn_free", "execution.free_turn",
+        "conveyor"]
 
 
 def test_one_of_everything_sets_every_field_of_the_planning_schema():
