@@ -131,3 +131,47 @@ def test_thinning_keeps_the_greedy_subset_spaced_and_maximal(seed):
         assert np.min(np.linalg.norm(chosen - v, axis=1)) < spacing or \
             any(np.array_equal(v, k) for k in kept)
     assert thin_points(first, np.zeros((0, 3)), spacing).shape == (0, 3)
+
+
+def _sampled_roll_sphere():
+    return load_named_station_scenario(
+        "roll_sphere", "plant_config: {use_sampled_output_ports: true}")
+
+
+@pytest.mark.parametrize("steps", [1, 2])
+def test_with_sampled_ports_an_estimate_every_few_steps_tracks_the_rotation(steps):
+    # The plant's sampled contact results belong to the state a step before the context's;
+    # the reconstructor keeps the last two states at every plant step, so that it can read
+    # the right one while updating only every `steps` plant steps.
+    scenario = _sampled_roll_sphere()
+    h = scenario.plant_config.time_step
+    run = Run(scenario, period=steps * h)
+    run.advance(scenario.duration)
+    t = run.context.get_time()
+    assert run.reconstructor.estimate_time(run.reconstructor_context) == pytest.approx(
+        (np.floor(t / (steps * h) + 1e-9) * steps - 1) * h, abs=1e-9)
+    # An update per `steps` plant steps, each handing over a batch of samples.
+    updates = (scenario.duration - 0.5) / (steps * h)
+    assert 0.9 * updates < len(run.sink.batches) <= updates + 1
+    R_true = run.true_pose().rotation() @ run.X_WO0.rotation().inverse()
+    R_est = run.port("reconstructor.estimated_pose").rotation()
+    assert R_true.ToAngleAxis().angle() > 0.35
+    assert (R_true.inverse() @ R_est).ToAngleAxis().angle() < np.radians(2.0)
+
+
+def test_with_sampled_ports_the_period_must_be_whole_plant_steps():
+    scenario = _sampled_roll_sphere()
+    h = scenario.plant_config.time_step
+    with pytest.raises(ExplorationError, match=r"the period must be a whole number of plant "
+                                               r"steps \(0.003 s\); got 0.0045 s"):
+        Run(scenario, period=1.5 * h)
+
+
+def test_update_steps_must_be_a_whole_number_of_steps():
+    from drake_dxgrip.errors import ScenarioError
+
+    scenario = load_named_station_scenario("explore", "exploration: {update_steps: 2}")
+    assert scenario.exploration.update_steps == 2
+    for bad in ("0", "1.5"):
+        with pytest.raises(ScenarioError, match=r"'exploration.update_steps'"):
+            load_named_station_scenario("explore", f"exploration: {{update_steps: {bad}}}")

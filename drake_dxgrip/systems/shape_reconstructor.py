@@ -62,7 +62,7 @@ def deepest_contact_point(surface, n_W, line_tolerance: float | None = None,
     """
     mesh = surface.tri_mesh_W() if surface.is_triangle() else surface.poly_mesh_W()
     n = np.asarray(n_W, float)
-    vertices = np.array([mesh.vertex(i) for i in range(mesh.num_vertices())],
+    vertices = np.array(list(map(mesh.vertex, range(mesh.num_vertices()))),
                         dtype=float).reshape(-1, 3)
     heights = vertices @ n
     depth = float(heights.min())
@@ -73,20 +73,32 @@ def deepest_contact_point(surface, n_W, line_tolerance: float | None = None,
     return point, thin_points(point, vertices[heights <= depth + line_tolerance], spacing)
 
 
+def _cross(a, b) -> np.ndarray:
+    """``a x b`` of two 3-vectors (numpy's ``cross`` costs some 100 us on 3-vectors, a
+    tenth of an update's budget)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def thin_points(first, candidates, spacing: float) -> np.ndarray:
     """The ``candidates`` (m, 3) kept, in order, by a greedy pass: each is kept when it is at
     least ``spacing`` from ``first`` (3,) and from every candidate kept before it.  Returns
-    (k, 3).  The distances are computed at once; only the greedy pass is a loop."""
+    (k, 3).  The distances are computed at once; the greedy pass loops once per point kept."""
     candidates = np.asarray(candidates, dtype=float).reshape(-1, 3)
-    if not len(candidates):
-        return candidates
-    far_first = np.linalg.norm(candidates - first, axis=1) >= spacing
-    near = np.linalg.norm(candidates[:, None] - candidates[None], axis=2) < spacing
-    kept = np.zeros(len(candidates), dtype=bool)
-    for i in np.flatnonzero(far_first):
-        if not near[i, kept].any():
-            kept[i] = True
-    return candidates[kept]
+    d = candidates - np.asarray(first, dtype=float)
+    far = candidates[np.einsum("ij,ij->i", d, d) >= spacing * spacing]
+    if len(far) <= 1:  # a point contact's vertices all lie within spacing of it: no pairs
+        return far
+    near = np.linalg.norm(far[:, None] - far[None], axis=2) < spacing
+    # The greedy pass, one iteration per point kept: the first left is kept (nothing kept
+    # before it is near it) and every point near it is dropped.
+    left = np.ones(len(far), dtype=bool)
+    kept = []
+    while left.any():
+        i = int(np.argmax(left))
+        kept.append(i)
+        left &= ~near[i]
+    return far[kept]
 
 
 class ShapeReconstructor(LeafSystem):
@@ -254,10 +266,27 @@ class ShapeReconstructor(LeafSystem):
         # With sampled output ports the plant reports the contact results (and reaction
         # forces) of its last step, computed from the state before that step: the estimate
         # then runs one step behind, on the state those results belong to, kept here.
+        # The state is kept at every plant step by a discrete update, which lets the estimate
+        # run at a multiple of the plant's step.  A plant with sampled output ports steps in
+        # the unrestricted phase (its sampled results are abstract state), which the simulator
+        # handles before the discrete one: the copy made at t is already the state of t + h.
+        # So two are kept, the last two copies: at an update the newer one is the current
+        # state (checked) and the older one the state the contact results belong to.
         self._lagged = bool(plant.has_sampled_output_ports())
-        self._previous = (self.DeclareDiscreteState(np.full(plant.num_multibody_states(),
-                                                            np.nan))
-                          if self._lagged else None)
+        self._previous = self._latest = None
+        self._plant_step = float(plant.time_step())
+        if self._lagged:
+            steps = self._period / self._plant_step
+            if abs(steps - round(steps)) > 1e-9 * steps or round(steps) < 1:
+                raise ExplorationError(
+                    f"with sampled output ports the period must be a whole number of plant "
+                    f"steps ({self._plant_step:g} s); got {self._period:g} s")
+            self._previous = self.DeclareDiscreteState(
+                np.full(plant.num_multibody_states(), np.nan))
+            self._latest = self.DeclareDiscreteState(
+                np.full(plant.num_multibody_states(), np.nan))
+            self.DeclarePeriodicDiscreteUpdateEvent(self._plant_step, 0.0,
+                                                    self._keep_previous)
         self._regularization = regularization
         self._weighting = check_weighting(weighting)
         self._fit = None
@@ -414,13 +443,26 @@ class ShapeReconstructor(LeafSystem):
             return 0.0
         return math.sqrt(normal_force * depth / (math.pi * modulus * radius))
 
+    def _keep_previous(self, context, discrete_state):
+        discrete_state.get_mutable_vector(self._previous).SetFromVector(
+            context.get_discrete_state(self._latest).get_value())
+        discrete_state.get_mutable_vector(self._latest).SetFromVector(
+            self._state_port.Eval(context))
+
     def _update(self, context, state):
         now = context.get_time()
         plant_state = self._state_port.Eval(context)
         if self._lagged:  # the state the sampled contact results belong to
-            previous = context.get_discrete_state(self._previous).get_value().copy()
-            state.get_mutable_discrete_state(self._previous).SetFromVector(plant_state)
-            now, plant_state = now - self._period, previous
+            latest = context.get_discrete_state(self._latest).get_value()
+            if np.isnan(latest[0]):
+                return
+            if not np.array_equal(latest, plant_state):
+                raise ExplorationError(
+                    f"at t = {now:.6g} s the state kept at the last plant step is not the "
+                    "current state: the plant no longer steps before the discrete updates "
+                    "(the sampled contact results' state would be misread)")
+            now = now - self._plant_step
+            plant_state = context.get_discrete_state(self._previous).get_value()
             if np.isnan(plant_state[0]):
                 return
         if now < self._start_time - 1e-12:
@@ -446,7 +488,7 @@ class ShapeReconstructor(LeafSystem):
         for pad, c in zip(self._pads, points):
             V_WP = self._plant.EvalBodySpatialVelocityInWorld(self._scratch, pad)
             p_WPo = self._plant.EvalBodyPoseInWorld(self._scratch, pad).translation()
-            velocities.append(V_WP.translational() + np.cross(V_WP.rotational(), c - p_WPo))
+            velocities.append(V_WP.translational() + _cross(V_WP.rotational(), c - p_WPo))
         X_WPl = self._plant.EvalBodyPoseInWorld(self._scratch, self._pads[1])
         n_W = X_WPl.rotation().col(2)
         w_lower = self._plant.EvalBodySpatialVelocityInWorld(self._scratch,
@@ -456,11 +498,12 @@ class ShapeReconstructor(LeafSystem):
         o = x[_O].copy()
         R = x[_R].reshape(3, 3, order="F")
         if x[_T0] < now - 1e-12:
-            # Propagate from the previous update over the step that led to this state: a
+            # Propagate from the previous update over the steps that led to this state: a
             # discrete plant's velocities are those of the step ending now (q_k = q_{k-1} +
-            # dt N(q) v_k), so these rates belong to that interval.
+            # dt N(q) v_k), so these rates belong to that interval (and, with a period of a
+            # few plant steps, stand for the steps before it too).
             dt = self._period
-            o = o + dt * np.mean([v + np.cross(w, o - c) for v, c in zip(velocities, points)],
+            o = o + dt * np.mean([v + _cross(w, o - c) for v, c in zip(velocities, points)],
                                  axis=0)
             R = exp_so3(w, dt) @ R
             u, _, vt = np.linalg.svd(R)
