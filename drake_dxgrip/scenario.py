@@ -116,12 +116,13 @@ class ExplorationSpec:
     seed: int = 0
     # When the gait starts and the pose estimate and sampling begin (the grasp has settled), s.
     start_time: float = 0.7
-    # The reconstructor updates every this many plant steps (an integer >= 1; the gait at every
-    # step): fewer Python updates per simulated second, but the pose estimate integrates each
-    # velocity over that many steps.  Measured on the explore scenario, 20 s: 2 steps ran at
-    # 0.57x real time against 0.49x and reconstructed to 1.19 % against 0.82 % (README,
-    # "Exploring an object").  With the gait at 2 steps too the estimate drifted by 64 deg.
-    update_steps: int = 1
+    # The reconstructor samples the surface (the contacts' deepest points and near-deepest
+    # vertices, the fit, the coverage) at every this many of its updates, one per plant step
+    # (an integer >= 1); in between it only propagates the pose estimate, its contact points
+    # the contact surfaces' centroids moved by the depth measured at the last sampling.
+    # Measured, 20 s of the explore scenario: 4 steps ran at 0.56-0.66x real time against
+    # 0.47x and reconstructed to 0.832 % against 0.817 % (README, "Exploring an object").
+    sample_steps: int = 1
 
 
 @dataclass
@@ -373,10 +374,10 @@ def validate_station_scenario(s: StationScenario) -> None:
         check_weighting(e.weighting)
     except DxGripError as exc:
         raise ScenarioError(f"scenario field 'exploration.weighting': {exc}") from exc
-    if not (isinstance(e.update_steps, int) and e.update_steps >= 1):
-        raise ScenarioError(f"scenario field 'exploration.update_steps' must be an integer "
-                            f">= 1 (plant steps per update of the reconstructor), "
-                            f"got {e.update_steps!r}")
+    if not (isinstance(e.sample_steps, int) and e.sample_steps >= 1):
+        raise ScenarioError(f"scenario field 'exploration.sample_steps' must be an integer "
+                            f">= 1 (reconstructor updates per sampling), got "
+                            f"{e.sample_steps!r}")
     if not (e.speed > 0 and e.sweep_radius > 0 and e.loops_per_sweep >= 1
             and e.start_time >= 0 and e.degree >= 0 and e.turn_rate > 0
             and e.turn_acceleration > 0):

@@ -76,7 +76,7 @@ OneOfEverything:
     turn_acceleration: 150.0
     seed: 2
     start_time: 0.5
-    update_steps: 2
+    sample_steps: 2
   execution:
     goal_rpy_deg: [10.0, -5.0, 45.0]
     goal_contact: [0.002, -0.001]

@@ -167,11 +167,37 @@ def test_with_sampled_ports_the_period_must_be_whole_plant_steps():
         Run(scenario, period=1.5 * h)
 
 
-def test_update_steps_must_be_a_whole_number_of_steps():
+def test_sample_steps_must_be_a_whole_number_of_updates():
     from drake_dxgrip.errors import ScenarioError
 
-    scenario = load_named_station_scenario("explore", "exploration: {update_steps: 2}")
-    assert scenario.exploration.update_steps == 2
+    scenario = load_named_station_scenario("explore", "exploration: {sample_steps: 2}")
+    assert scenario.exploration.sample_steps == 2
     for bad in ("0", "1.5"):
-        with pytest.raises(ScenarioError, match=r"'exploration.update_steps'"):
-            load_named_station_scenario("explore", f"exploration: {{update_steps: {bad}}}")
+        with pytest.raises(ScenarioError, match=r"'exploration.sample_steps'"):
+            load_named_station_scenario("explore", f"exploration: {{sample_steps: {bad}}}")
+    with pytest.raises(ExplorationError, match="sample_every must be an integer >= 1"):
+        Run(_sampled_roll_sphere(), sample_every=0)
+
+
+def test_sampling_every_few_updates_keeps_the_estimate_and_thins_the_samples():
+    # Between samplings the contact points are the contact surfaces' centroids moved by the
+    # depth measured at the last sampling: the estimate is the full update's to a small
+    # fraction of its own error, with a quarter of the batches, all on the sphere.
+    scenario = _sampled_roll_sphere()
+    r = float(scenario.object.split(":")[1])
+    runs = {}
+    for every in (1, 4):
+        run = Run(_sampled_roll_sphere(), sample_every=every)
+        run.advance(scenario.duration)
+        runs[every] = run
+    full, light = runs[1], runs[4]
+    assert len(light.sink.batches) == pytest.approx(len(full.sink.batches) / 4, abs=2)
+    X_full = full.port("reconstructor.estimated_pose")
+    X_light = light.port("reconstructor.estimated_pose")
+    angle = (X_full.rotation().inverse() @ X_light.rotation()).ToAngleAxis().angle()
+    assert angle < np.radians(0.2)
+    assert np.linalg.norm(X_full.translation() - X_light.translation()) < 0.05e-3
+    radius = np.linalg.norm(light.sink.points, axis=1)
+    assert np.all(np.abs(radius - r) < 0.35e-3), (radius.min(), radius.max())
+    position, angle = light.drift()
+    assert position < 0.5e-3 and angle < np.radians(2.0)

@@ -87,7 +87,13 @@ class ForceTorqueSensor(LeafSystem):
             self._seed = int(seed)
             self._noise_index = self.DeclareDiscreteState(7)  # noise (6,), draws so far
             self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._draw_noise)
-        self._wrench_port = self.DeclareVectorOutputPort("wrench_S", 6, self._calc_wrench)
+        # The wrench depends on the reaction forces (and the noise) only, not on the time: so
+        # it is computed once per plant step, not at every event that advances the context.
+        tickets = {self.input_port_ticket(self._reaction_port.get_index())}
+        if self._noisy:
+            tickets.add(self.xd_ticket())
+        self._wrench_port = self.DeclareVectorOutputPort("wrench_S", 6, self._calc_wrench,
+                                                         prerequisites_of_calc=tickets)
 
     def get_reaction_forces_input_port(self):
         return self._reaction_port

@@ -38,7 +38,10 @@ from drake_dxgrip.rolling import solve_angular_velocity
 _INIT, _O, _R, _COUNT, _PTS, _W = 0, slice(1, 4), slice(4, 13), 13, slice(14, 20), slice(20, 23)
 # The estimate's start: time, and X_WE there (o, R column-major); the estimate's own time.
 _T0, _O0, _R0, _T = 23, slice(24, 27), slice(27, 36), 36
-_NX = 37
+# Per pad: the contact point's height above the contact surface's centroid along the pad's
+# normal at the last full update (m; NaN before), and the updates since the last sampling.
+_DEPTH, _SINCE = slice(37, 39), 39
+_NX = 40
 
 
 def deepest_contact_point(surface, n_W, line_tolerance: float | None = None,
@@ -204,7 +207,8 @@ class ShapeReconstructor(LeafSystem):
                  line_tolerance: float = 5e-5, sample_spacing: float = 0.002,
                  pad_modulus: float | None = None,
                  pad_field_depth: float | None = None,
-                 coverage_directions: int = 2000, coverage_angle: float = np.radians(8.0)):
+                 coverage_directions: int = 2000, coverage_angle: float = np.radians(8.0),
+                 sample_every: int = 1):
         super().__init__()
         if not period > 0:
             raise ExplorationError(f"period must be positive seconds, got {period}")
@@ -214,6 +218,10 @@ class ShapeReconstructor(LeafSystem):
         if coverage_directions < 1 or not 0 < coverage_angle < np.pi:
             raise ExplorationError(f"need coverage_directions >= 1 and 0 < coverage_angle < pi,"
                                    f" got {coverage_directions}, {coverage_angle}")
+        if not (isinstance(sample_every, (int, np.integer)) and sample_every >= 1):
+            raise ExplorationError(f"sample_every must be an integer >= 1 (updates per "
+                                   f"sampling), got {sample_every!r}")
+        self._sample_every = int(sample_every)
         self._plant = plant
         self._sink = sink
         self._period = float(period)
@@ -261,6 +269,7 @@ class ShapeReconstructor(LeafSystem):
         x0[_T0] = np.nan
         x0[_PTS] = np.nan
         x0[_T] = np.nan
+        x0[_DEPTH] = np.nan
         self._estimate = self.DeclareDiscreteState(x0)
         self._covered = self.DeclareDiscreteState(len(self._directions))
         # With sampled output ports the plant reports the contact results (and reaction
@@ -379,9 +388,12 @@ class ShapeReconstructor(LeafSystem):
         x = self._x(context)
         return RigidTransform(RotationMatrix(x[R].reshape(3, 3, order="F")), x[o])
 
-    def _contacts(self, context):
+    def _contacts(self, context, x, full=True):
         """Contact points (2, 3) in W, or None per side; more surface samples per side (k, 3);
-        the lower pad's normal force (N, None with tactile input)."""
+        the lower pad's normal force (N, None with tactile input).  Not ``full``: a
+        hydroelastic contact point is the surface's centroid moved along the pad's normal by
+        the height measured at the last full update (``x[_DEPTH]``, which a full update sets),
+        with no more samples."""
         points = [None, None]
         force = None
         extra = [np.zeros((0, 3)), np.zeros((0, 3))]
@@ -415,8 +427,14 @@ class ShapeReconstructor(LeafSystem):
                 if surface.id_M() in ids or surface.id_N() in ids:
                     n_W = self._plant.EvalBodyPoseInWorld(
                         self._scratch, self._pads[k]).rotation().col(2)
-                    points[k], extra[k] = deepest_contact_point(
-                        surface, n_W, self._line_tolerance, self._sample_spacing)
+                    c = np.asarray(surface.centroid(), float).ravel()
+                    depth = x[_DEPTH.start + k]
+                    if full or not np.isfinite(depth):
+                        points[k], extra[k] = deepest_contact_point(
+                            surface, n_W, self._line_tolerance, self._sample_spacing)
+                        x[_DEPTH.start + k] = float(n_W @ (points[k] - c))
+                    else:
+                        points[k] = c + depth * n_W
                     forces[k] = forces[k] + info.F_Ac_W().translational()
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
@@ -468,11 +486,14 @@ class ShapeReconstructor(LeafSystem):
         if now < self._start_time - 1e-12:
             return
         self._plant.SetPositionsAndVelocities(self._scratch, plant_state)
-        points, extra, force = self._contacts(context)
-        if self._force_port.HasValue(context):
-            force = float(self._force_port.Eval(context)[0])
         estimate = state.get_mutable_discrete_state(self._estimate)
         x = estimate.get_value().copy()
+        # A full update (contact points from the surfaces' deepest vertices, and samples) every
+        # sample_every updates; in between the estimate only.
+        sample = x[_SINCE] + 1 >= self._sample_every
+        points, extra, force = self._contacts(context, x, full=sample)
+        if self._force_port.HasValue(context):
+            force = float(self._force_port.Eval(context)[0])
         if points[0] is None or points[1] is None:
             return  # no grasp: the pose is unobservable; keep the estimate and the samples
         grasped = force is None or force >= self._min_force
@@ -511,7 +532,8 @@ class ShapeReconstructor(LeafSystem):
         x[_O], x[_R], x[_W], x[_T] = o, R.ravel(order="F"), w, now
 
         # Sample at the estimate of this instant.
-        if grasped:
+        x[_SINCE] = 0.0 if sample else x[_SINCE] + 1
+        if grasped and sample:
             p_E = np.array([R.T @ (c - o) for c in points])
             x[_PTS] = p_E.ravel()
             more = np.concatenate(extra)

@@ -85,6 +85,9 @@ explore:
     weighting: directions
     speed: 0.04
     sweep_radius: 0.017
+    # The surface is sampled every fourth step, the pose estimated at every step: 0.83 %
+    # against 0.82 % and about a third less wall time (bench_exploration.py --speed).
+    sample_steps: 4
 
 # Explore the ellipsoid with intrinsic tactile sensing: contacts from noisy F/T sensors.
 # The same with intrinsic tactile sensing: the contacts from the force/torque sensors'
@@ -99,7 +102,7 @@ explore_tactile:
   duration: 20.0
   plant_config: {use_sampled_output_ports: true}   # as in explore
   exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
-                speed: 0.04, sweep_radius: 0.017}
+                speed: 0.04, sweep_radius: 0.017, sample_steps: 4}   # as in explore
 
 # The paper's Fig. 16 object (a hemisphere on a 45 deg cone) explored like the ellipsoid.  Its
 # reconstruction misses issue 5's targets (8.5-10 % rms radial error after 20 s): see
@@ -115,7 +118,7 @@ explore_cone:
   duration: 20.0
   plant_config: {use_sampled_output_ports: true}   # as in explore
   exploration: {contacts: contact_results, degree: 4, regularization: "1e-6",
-                weighting: directions, speed: 0.04, sweep_radius: 0.017}
+                weighting: directions, speed: 0.04, sweep_radius: 0.017, sample_steps: 4}
 
 # Roll the ellipsoid onto its side and turn it 30 deg on the pad (dxgrip execute, mode D).
 # A rolling manoeuvre planned on the gripper and executed open loop (drake_dxgrip.execution):
