@@ -14,7 +14,8 @@ fits of growing prefixes of the samples against exploration time.
 ``--speed N`` prints only the speed table instead (issue 14): on the scenario's ellipsoid and
 N more (seeded), the real-time rate of ``dxgrip explore`` against ``dxgrip simulate`` (the
 station alone, same object, plant config and duration), run one after the other, with the
-ratio's median and worst.
+ratio's median and worst; and the same exploration sampling the surface at every plant step
+(``exploration.sample_steps: 1``) beside it.
 
     python benchmarks/bench_exploration.py --speed 4 [--speed-duration 6]
 """
@@ -106,30 +107,38 @@ def speed_table(count: int, duration: float, scenario_name: str = "explore") -> 
 
     print(f"\nspeed: {scenario_name!r}, {duration:g} s simulated per run, runs one at a time")
     _header = (f"{'object':34s} {'station RT':>10s} {'explore RT':>10s} {'ratio':>6s} "
-               f"{'explore wall s':>14s}")
+               f"{'explore wall s':>14s} {'every-step RT':>13s} {'ratio':>6s}")
     print(_header)
     print("-" * len(_header))
-    ratios, rates = [], []
+    ratios, rates, every_ratios = [], [], []
     for i, spec in enumerate(speed_objects(count)):
         scenario = load_named_station_scenario(scenario_name, text=f"{{object: '{spec}'}}")
         scenario.duration = duration
+        every = load_named_station_scenario(
+            scenario_name, text=f"{{object: '{spec}', exploration: {{sample_steps: 1}}}}")
         runs = {}
-        for which in (("station", "explore") if i % 2 == 0 else ("explore", "station")):
+        order = ("station", "explore", "every")
+        for which in (order if i % 2 == 0 else order[::-1]):
             t0 = time.perf_counter()
             if which == "station":
                 simulate(scenario)
             else:
-                run_exploration(scenario, duration=duration)
+                run_exploration(scenario if which == "explore" else every, duration=duration)
             runs[which] = time.perf_counter() - t0
         station_rt, explore_rt = duration / runs["station"], duration / runs["explore"]
+        every_rt = duration / runs["every"]
         ratios.append(explore_rt / station_rt)
+        every_ratios.append(every_rt / station_rt)
         rates.append(explore_rt)
         print(f"{spec:34s} {station_rt:10.2f} {explore_rt:10.2f} {ratios[-1]:6.2f} "
-              f"{runs['explore']:14.1f}")
-    print(f"{'median':34s} {'':10s} {np.median(rates):10.2f} {np.median(ratios):6.2f}")
-    print(f"{'worst':34s} {'':10s} {min(rates):10.2f} {min(ratios):6.2f}")
+              f"{runs['explore']:14.1f} {every_rt:13.2f} {every_ratios[-1]:6.2f}")
+    print(f"{'median':34s} {'':10s} {np.median(rates):10.2f} {np.median(ratios):6.2f} "
+          f"{'':14s} {'':13s} {np.median(every_ratios):6.2f}")
+    print(f"{'worst':34s} {'':10s} {min(rates):10.2f} {min(ratios):6.2f} "
+          f"{'':14s} {'':13s} {min(every_ratios):6.2f}")
     print("RT: simulated seconds per wall second of the whole run (building the diagram "
-          "included); targets: ratio >= 0.6, explore RT >= 1.")
+          "included); targets: ratio >= 0.6, explore RT >= 1.  every-step: the same "
+          "exploration sampling the surface at every step (exploration.sample_steps 1).")
 
 
 def main(argv=None) -> int:

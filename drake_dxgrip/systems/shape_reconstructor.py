@@ -198,6 +198,12 @@ class ShapeReconstructor(LeafSystem):
     coverage_directions : int
     coverage_angle : float
         Radians.
+    sample_every : int
+        Sample the surface (contact points from the contact surfaces' deepest vertices,
+        near-deepest vertices, the fit, the coverage) at every this many updates; in between
+        only the pose estimate is propagated, with each contact point the contact surface's
+        centroid moved along the pad's normal by the depth measured at the last sampling (one
+        call instead of reading the surface's vertices one at a time).
     """
 
     def __init__(self, plant, sink=None, *, period: float = 3e-3, use_tactile: bool = False,
@@ -274,13 +280,13 @@ class ShapeReconstructor(LeafSystem):
         self._covered = self.DeclareDiscreteState(len(self._directions))
         # With sampled output ports the plant reports the contact results (and reaction
         # forces) of its last step, computed from the state before that step: the estimate
-        # then runs one step behind, on the state those results belong to, kept here.
-        # The state is kept at every plant step by a discrete update, which lets the estimate
-        # run at a multiple of the plant's step.  A plant with sampled output ports steps in
-        # the unrestricted phase (its sampled results are abstract state), which the simulator
-        # handles before the discrete one: the copy made at t is already the state of t + h.
-        # So two are kept, the last two copies: at an update the newer one is the current
-        # state (checked) and the older one the state the contact results belong to.
+        # then runs one step behind, on the state those results belong to.  The state is kept
+        # at every plant step by a discrete update (so the period may be any whole number of
+        # plant steps).  Such a plant steps in the unrestricted phase (its sampled results are
+        # abstract state), which the simulator handles before the discrete one: the copy made
+        # at t is already the state of t + h.  So the last two copies are kept: at an update
+        # the newer one is the current state (checked) and the older one the state the
+        # contact results belong to.
         self._lagged = bool(plant.has_sampled_output_ports())
         self._previous = self._latest = None
         self._plant_step = float(plant.time_step())
