@@ -511,6 +511,12 @@ def resting_pose(surface: Surface, contact_xy, R_PO) -> RigidTransform:
     return RigidTransform(RotationMatrix(R), p_PO)
 
 
+#: :func:`solve_angular_velocity` solves its normal equations directly when the contacts'
+#: direction and the normal are at least this far from perpendicular (|cos| >= 0.1: the normal
+#: matrix's determinant is cos^2), by SVD least squares otherwise.
+COS_WELL_POSED = 0.1
+
+
 def solve_angular_velocity(p_WC1, p_WC2, v_WC1, v_WC2, n_W, w_spin) -> np.ndarray:
     """The object's angular velocity from two no-slip contacts and the no-spin condition.
 
@@ -535,9 +541,20 @@ def solve_angular_velocity(p_WC1, p_WC2, v_WC1, v_WC2, n_W, w_spin) -> np.ndarra
     w_W : (3,) float, rad/s
     """
     d = np.asarray(p_WC2, float) - np.asarray(p_WC1, float)
+    n = np.asarray(n_W, float)
+    dv = np.asarray(v_WC2, float) - np.asarray(v_WC1, float)
     scale = max(float(np.linalg.norm(d)), 1e-9)
-    A = np.vstack([-skew(d), scale * np.asarray(n_W, float)[None, :]])
-    b = np.concatenate([np.asarray(v_WC2, float) - np.asarray(v_WC1, float), [scale * w_spin]])
+    e = d / scale
+    if abs(float(e @ n)) >= COS_WELL_POSED:
+        # The normal equations, A^T A = scale^2 (I - e e^T + n n^T) (determinant scale^6
+        # (e . n)^2), A^T b = d x dv + scale^2 w_spin n: the least-squares solution itself, at
+        # a tenth of lstsq's cost, where they are well conditioned.
+        M = np.eye(3) - np.outer(e, e) + np.outer(n, n)
+        cross = np.array([d[1] * dv[2] - d[2] * dv[1], d[2] * dv[0] - d[0] * dv[2],
+                          d[0] * dv[1] - d[1] * dv[0]])
+        return np.linalg.solve(M, cross / scale**2 + w_spin * n)
+    A = np.vstack([-skew(d), scale * n[None, :]])
+    b = np.concatenate([dv, [scale * w_spin]])
     w, *_ = np.linalg.lstsq(A, b, rcond=1e-8)
     return w
 

@@ -332,6 +332,23 @@ def test_angular_velocity_from_two_no_slip_contacts_and_the_soft_finger():
         v1, v2 = (v_o + np.cross(w, c - o) for c in (c1, c2))
         got = solve_angular_velocity(c1, c2, v1, v2, n, w @ n)
         np.testing.assert_allclose(got, w, atol=1e-9)
+    # Where well posed the normal equations give the SVD least squares' answer, for data no
+    # rigid motion fits too.
+    from drake_dxgrip.geometry.rotations import skew
+
+    for _ in range(50):
+        c1, c2, v1, v2 = rng.normal(size=(4, 3)) * [[0.01], [0.01], [0.02], [0.02]]
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        e = (c2 - c1) / np.linalg.norm(c2 - c1)
+        if abs(e @ n) < 0.1:
+            continue
+        spin = float(rng.normal())
+        s = np.linalg.norm(c2 - c1)
+        A = np.vstack([-skew(c2 - c1), s * n[None]])
+        expected = np.linalg.lstsq(A, np.r_[v2 - v1, s * spin], rcond=1e-8)[0]
+        np.testing.assert_allclose(solve_angular_velocity(c1, c2, v1, v2, n, spin), expected,
+                                   rtol=1e-9, atol=1e-12)
     # Degenerate (n perpendicular to c2 - c1): finite, and still right perpendicular to d.
     got = solve_angular_velocity([0, 0, 0], [0, 0, 0.04], [0, 0, 0], [0.004, 0, 0],
                                  [1.0, 0, 0], 0.0)

@@ -530,11 +530,11 @@ class ShapeReconstructor(LeafSystem):
             # dt N(q) v_k), so these rates belong to that interval (and, with a period of a
             # few plant steps, stand for the steps before it too).
             dt = self._period
-            o = o + dt * np.mean([v + _cross(w, o - c) for v, c in zip(velocities, points)],
-                                 axis=0)
+            o = o + 0.5 * dt * sum(v + _cross(w, o - c) for v, c in zip(velocities, points))
             R = exp_so3(w, dt) @ R
-            u, _, vt = np.linalg.svd(R)
-            R = u @ vt
+            if sample:  # rounding drifts R off SO(3) by some 1e-16 a step: project now and then
+                u, _, vt = np.linalg.svd(R)
+                R = u @ vt
         x[_O], x[_R], x[_W], x[_T] = o, R.ravel(order="F"), w, now
 
         # Sample at the estimate of this instant.
