@@ -121,7 +121,7 @@ class ExplorationSpec:
     # (an integer >= 1); in between it only propagates the pose estimate, its contact points
     # the contact surfaces' centroids moved by the depth measured at the last sampling.
     # Measured, 20 s of the explore scenario: 4 steps ran at 0.56-0.66x real time against
-    # 0.47x and reconstructed to 0.832 % against 0.817 % (README, "Exploring an object").
+    # 0.47-0.55x and reconstructed to 0.833 % against 0.817 % (README, "Exploring an object").
     sample_steps: int = 1
 
 
