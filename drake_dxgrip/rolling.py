@@ -36,7 +36,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from drake_dxgrip.errors import GeometryError, RollingError
 from drake_dxgrip.geometry import jets
 from drake_dxgrip.geometry.integrate import integrate_in_charts
-from drake_dxgrip.geometry.rotations import rot2, skew
+from drake_dxgrip.geometry.rotations import cross3, rot2, skew
 from drake_dxgrip.geometry.surfaces import Surface, SurfaceCoordinates
 from drake_dxgrip.geometry.vec import cross, dot
 
@@ -550,9 +550,7 @@ def solve_angular_velocity(p_WC1, p_WC2, v_WC1, v_WC2, n_W, w_spin) -> np.ndarra
         # (e . n)^2), A^T b = d x dv + scale^2 w_spin n: the least-squares solution itself, at
         # a tenth of lstsq's cost, where they are well conditioned.
         M = np.eye(3) - np.outer(e, e) + np.outer(n, n)
-        cross = np.array([d[1] * dv[2] - d[2] * dv[1], d[2] * dv[0] - d[0] * dv[2],
-                          d[0] * dv[1] - d[1] * dv[0]])
-        return np.linalg.solve(M, cross / scale**2 + w_spin * n)
+        return np.linalg.solve(M, cross3(d, dv) / scale**2 + w_spin * n)
     A = np.vstack([-skew(d), scale * n[None, :]])
     b = np.concatenate([dv, [scale * w_spin]])
     w, *_ = np.linalg.lstsq(A, b, rcond=1e-8)

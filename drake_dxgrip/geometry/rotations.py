@@ -25,6 +25,13 @@ def skew(v) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
+def cross3(a, b) -> np.ndarray:
+    """``a x b`` of two 3-vectors, written out: ``numpy.cross`` costs some 100 us on a pair
+    of 3-vectors (its broadcasting), which matters in a per-step update."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def exp_so3(w, dt: float) -> np.ndarray:
     """``exp([w]x dt)`` (Rodrigues), (3, 3)."""
     theta = float(np.linalg.norm(w)) * dt

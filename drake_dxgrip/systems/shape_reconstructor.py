@@ -29,7 +29,7 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_dxgrip.errors import ExplorationError, ReconstructionError
 from drake_dxgrip.geometry.lattice import fibonacci_directions
-from drake_dxgrip.geometry.rotations import exp_so3
+from drake_dxgrip.geometry.rotations import cross3, exp_so3
 from drake_dxgrip.gripper import SIDES, dxgrip_geometry
 from drake_dxgrip.reconstruction import OnlineSphericalHarmonicFit, check_weighting
 from drake_dxgrip.rolling import solve_angular_velocity
@@ -74,13 +74,6 @@ def deepest_contact_point(surface, n_W, line_tolerance: float | None = None,
     if line_tolerance is None:
         return point
     return point, thin_points(point, vertices[heights <= depth + line_tolerance], spacing)
-
-
-def _cross(a, b) -> np.ndarray:
-    """``a x b`` of two 3-vectors (numpy's ``cross`` costs some 100 us on 3-vectors, a
-    tenth of an update's budget)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
 
 
 def thin_points(first, candidates, spacing: float) -> np.ndarray:
@@ -515,7 +508,7 @@ class ShapeReconstructor(LeafSystem):
         for pad, c in zip(self._pads, points):
             V_WP = self._plant.EvalBodySpatialVelocityInWorld(self._scratch, pad)
             p_WPo = self._plant.EvalBodyPoseInWorld(self._scratch, pad).translation()
-            velocities.append(V_WP.translational() + _cross(V_WP.rotational(), c - p_WPo))
+            velocities.append(V_WP.translational() + cross3(V_WP.rotational(), c - p_WPo))
         X_WPl = self._plant.EvalBodyPoseInWorld(self._scratch, self._pads[1])
         n_W = X_WPl.rotation().col(2)
         w_lower = self._plant.EvalBodySpatialVelocityInWorld(self._scratch,
@@ -530,7 +523,7 @@ class ShapeReconstructor(LeafSystem):
             # dt N(q) v_k), so these rates belong to that interval (and, with a period of a
             # few plant steps, stand for the steps before it too).
             dt = self._period
-            o = o + 0.5 * dt * sum(v + _cross(w, o - c) for v, c in zip(velocities, points))
+            o = o + 0.5 * dt * sum(v + cross3(w, o - c) for v, c in zip(velocities, points))
             R = exp_so3(w, dt) @ R
             if sample:  # rounding drifts R off SO(3) by some 1e-16 a step: project now and then
                 u, _, vt = np.linalg.svd(R)
