@@ -347,13 +347,12 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
                 d_min=0.0, d_max=MAX_OFFSET - 0.001)
         # free_turn: a goal at the pad's centre stays there when the lower pad turns, so any
         # turn about its normal will do, and the lower pad's final turn makes up the rest.
-        free_yaw = x.free_turn
         plan = plan_rolling(surface, X_LO_start, X_LO_goal, obstacles,
                             position_tolerance=x.position_tolerance,
                             angle_tolerance=np.radians(x.angle_tolerance_deg),
                             settings=x.planner, state_constraints=gripper,
-                            free_goal_yaw=free_yaw)
-        if free_yaw:
+                            free_goal_yaw=x.free_turn)
+        if x.free_turn:
             phi_goal = best_lower_pad_angle(plan.predicted_final_pose.rotation().matrix(),
                                             R_GO_goal)
         traj = map_plan(surface, X_LO_start, plan.plane_path, offset0=x.initial_offset,

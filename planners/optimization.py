@@ -324,7 +324,7 @@ class _PieceSet:
         sd = sd.reshape(n_steps, P, G, m, k) / self.scale - self.margin / self.scale
         self._key, self.evaluations = key, self.evaluations + 1
         res = res.reshape(P, G, m, 3)
-        res[self.free_goal_psi, -1, :, 2] = 0.0  # a free goal psi has no defect
+        res[self.free_goal_psi, -1, :, 2] = 0.0  # no defect (piece_residuals drops the row)
         self._cache = (res, sd)
         return self._cache
 

@@ -223,8 +223,9 @@ def _pose_error(surface, X_a: RigidTransform, X_b: RigidTransform, free_yaw: boo
     c_b = state_from_pose(surface, X_b, resting_tolerance=1e-6).x
     R_a, R_b = X_a.rotation().matrix(), X_b.rotation().matrix()
     if free_yaw:
-        cos = float(np.clip(R_a[2] @ R_b[2], -1.0, 1.0))  # rows 2: the plane's z in O
-        return float(np.linalg.norm(c_a - c_b)), float(np.arccos(cos))
+        n_a, n_b = R_a[2], R_b[2]  # rows 2: the plane's z in O; atan2 keeps small angles
+        return float(np.linalg.norm(c_a - c_b)), float(
+            np.arctan2(np.linalg.norm(np.cross(n_a, n_b)), n_a @ n_b))
     return float(np.linalg.norm(c_a - c_b)), rotation_angle(R_a, R_b)
 
 

@@ -294,7 +294,7 @@ class ShapeReconstructor(LeafSystem):
             self._latest = self.DeclareDiscreteState(
                 np.full(plant.num_multibody_states(), np.nan))
             self.DeclarePeriodicDiscreteUpdateEvent(self._plant_step, 0.0,
-                                                    self._keep_previous)
+                                                    self._keep_last_states)
         self._regularization = regularization
         self._weighting = check_weighting(weighting)
         self._fit = None
@@ -460,7 +460,7 @@ class ShapeReconstructor(LeafSystem):
             return 0.0
         return math.sqrt(normal_force * depth / (math.pi * modulus * radius))
 
-    def _keep_previous(self, context, discrete_state):
+    def _keep_last_states(self, context, discrete_state):
         discrete_state.get_mutable_vector(self._previous).SetFromVector(
             context.get_discrete_state(self._latest).get_value())
         discrete_state.get_mutable_vector(self._latest).SetFromVector(
