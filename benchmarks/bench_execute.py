@@ -1,7 +1,7 @@
 """Plans executed by DxGrip-II open loop (drake_dxgrip.execution): how far from the goal, and why.
 
     python benchmarks/bench_execute.py [--workers N] [--random N] [--seed S] [--quick]
-                                       [--free-turn]
+                                       [--free-turn] [--closed-loop MODE]
 
 One table.  Rows:
 
@@ -24,6 +24,13 @@ preparation excluded).  Runs go ``--workers`` at a time (default 2), so the real
 rates are those of runs side by side.  ``--quick`` runs the first two rows only.
 ``--free-turn`` runs every case with ``execution: {free_turn: true}`` (the planner free in the
 turn about the pad normal).
+
+``--closed-loop mocap`` runs every case twice, open loop and closed on the measured pose
+(``execution.closed_loop``), side by side in one pool, and adds rows with a deliberately wrong
+model: the pads' friction x 0.7 and x 1.3 and the object 5 % larger than planned
+(``execution.planned_object_scale: 1 / 1.05``), on ``execute`` and ``execute_sphere``.  The
+closed-loop columns: its final error, the corrections planned, the motion's duration with them
+and the whole run's wall time.
 """
 
 import argparse
@@ -46,6 +53,16 @@ def _case(args):
     except DxGripError as exc:
         return label, None, f"{type(exc).__name__}: {exc}"[:160], time.perf_counter() - t0
     return label, result.to_dict(), "", time.perf_counter() - t0
+
+
+def _closed_columns(d, error, wall) -> str:
+    if d is None:
+        return f" | {error}"
+    lost = "" if d["grasp_lost_at_s"] is None else f" lost at {d['grasp_lost_at_s']:.1f} s"
+    failed = [c["failed"] for c in d["replans"]["checks"] if "failed" in c]
+    return (f" | {d['error']['angle_deg']:7.2f} {d['error']['contact_m'] * 1e3:8.2f} "
+            f"{d['replans']['count']:5d} {d['motion_time_s']:7.1f} {wall:6.0f}{lost}"
+            + (f" ({failed[0][:60]})" if failed else ""))
 
 
 def _random_goals(n, seed):
@@ -71,6 +88,9 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--free-turn", action="store_true",
                         help="every case with execution: {free_turn: true}")
+    parser.add_argument("--closed-loop", metavar="MODE",
+                        help="every case also closed loop (execution.closed_loop.mode), "
+                             "plus wrong-model rows")
     args = parser.parse_args(argv)
 
     def goal(rpy, extra=""):
@@ -103,19 +123,40 @@ def main(argv=None) -> int:
                    [goal(base), "pad_contact: {friction_scale: 1.3}"]),
                   ("  pads' resolution hint 4 mm", "execute",
                    [goal(base), "pad_contact: {resolution_hint: 0.004}"])]
+    if args.closed_loop:
+        for name in ("execute", "execute_sphere"):
+            cases += [(f"  {name}: {what}", name, text) for what, text in (
+                ("friction x 0.7", "pad_contact: {friction_scale: 0.7}"),
+                ("friction x 1.3", "pad_contact: {friction_scale: 1.3}"),
+                ("object 5 % larger", f"execution: {{planned_object_scale: {1 / 1.05}}}"))]
+
+    def with_text(cases, more):
+        return [(label, name, ([] if text is None else [text] if isinstance(text, str)
+                               else list(text)) + [more]) for label, name, text in cases]
+
     if args.free_turn:
-        more = "execution: {free_turn: true}"
-        cases = [(label, name, ([] if text is None else [text] if isinstance(text, str)
-                                else list(text)) + [more]) for label, name, text in cases]
+        cases = with_text(cases, "execution: {free_turn: true}")
+    runs = cases
+    if args.closed_loop:
+        runs = cases + with_text([("closed " + label, name, text)
+                                  for label, name, text in cases],
+                                 f"execution: {{closed_loop: {{mode: {args.closed_loop}}}}}")
     t0 = time.perf_counter()
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
-        rows = pool.map(_case, cases, chunksize=1)
+        rows = pool.map(_case, runs, chunksize=1)
+    closed = {label[len("closed "):]: (d, error, wall) for label, d, error, wall
+              in rows[len(cases):]}
+    rows = rows[:len(cases)]
     head = (f"{'case':<34} {'angle':>7} {'contact':>8} {'rolled':>7} {'rel spin':>8} "
             f"{'lower':>6} {'motion':>7} {'plan':>6} {'prep':>6} {'rt':>5}")
+    units = (f"{'':<34} {'deg':>7} {'mm':>8} {'m':>7} {'rad':>8} {'rad':>6} {'s':>7} {'s':>6} "
+             f"{'s':>6} {'x':>5}")
+    if args.closed_loop:
+        head += f" | {'closed':>7} {'contact':>8} {'fixes':>5} {'motion':>7} {'wall':>6}"
+        units += f" | {'deg':>7} {'mm':>8} {'':>5} {'s':>7} {'s':>6}"
     print(head)
-    print(f"{'':<34} {'deg':>7} {'mm':>8} {'m':>7} {'rad':>8} {'rad':>6} {'s':>7} {'s':>6} "
-          f"{'s':>6} {'x':>5}")
-    angles = []
+    print(units)
+    angles, closed_angles, closed_contacts = [], [], []
     for label, d, error, _wall in rows:
         if d is None:
             print(f"{label:<34} {error}")
@@ -126,12 +167,20 @@ def main(argv=None) -> int:
               f"{d['plan']['rolling_length_m']:7.3f} {d['relative_spin_rad']:8.2f} "
               f"{d['lower_pad_turning_rad']:6.1f} {d['motion_time_s']:7.1f} "
               f"{d['plan']['planning_time_s']:6.1f} {d['preparation_time_s']:6.1f} "
-              f"{d['realtime_rate']:5.2f}{lost}")
+              f"{d['realtime_rate']:5.2f}"
+              + (_closed_columns(*closed[label]) if args.closed_loop else "") + lost)
         if not label.startswith(" "):
             angles.append(d["error"]["angle_deg"])
+        if args.closed_loop and closed[label][0] is not None:
+            closed_angles.append(closed[label][0]["error"]["angle_deg"])
+            closed_contacts.append(closed[label][0]["error"]["contact_m"] * 1e3)
     if angles:
         print(f"\ngoals: median {np.median(angles):.2f} deg, worst {max(angles):.2f} deg "
               f"over {len(angles)}; {time.perf_counter() - t0:.0f} s in all")
+    if closed_angles:
+        print(f"closed loop, every row: median {np.median(closed_angles):.2f} deg / "
+              f"{np.median(closed_contacts):.2f} mm, worst {max(closed_angles):.2f} deg / "
+              f"{max(closed_contacts):.2f} mm over {len(closed_angles)}")
     return 0
 
 

@@ -24,7 +24,9 @@ Layers, lowest first; a module imports only from its own layer and the ones belo
    (the Diagram builders);
 6. :mod:`~drake_dxgrip.runs`: the only place a ``Simulator`` is made (simulate, measure a
    roll, explore), :mod:`~drake_dxgrip.execution` (a plan executed by the gripper, on the
-   runs' simulator and grasp watch), :mod:`~drake_dxgrip.non_grasping` (a mode C run against
+   runs' simulator and grasp watch, open loop or closed on the measured pose),
+   :mod:`~drake_dxgrip.pipeline` (explore, reconstruct, plan on the reconstruction,
+   execute), :mod:`~drake_dxgrip.non_grasping` (a mode C run against
    the rim kinematics) and :mod:`~drake_dxgrip.visualization` (Meshcat on
    localhost, framing);
 7. :mod:`~drake_dxgrip.cli`, :mod:`~drake_dxgrip.console` (progress, summaries),

@@ -14,8 +14,9 @@ Subcommands:
 - ``dxgrip explore [SCENARIO.yaml] [--scenario explore|explore_tactile|NAME]``: roll an object
   between the pads, estimate its pose, fit its shape (``--out recon.npz``, ``--mesh
   recon.obj``, ``--plot``, ``--html``, ``--json``: samples, coverage, accuracy, pose drift).
-- ``dxgrip execute [--scenario NAME] [--goal-rpy-deg R P Y] [--goal-contact X Y]``: plan a
-  rolling manoeuvre on the gripper, map it onto the jaws and pads and execute it in the station
+- ``dxgrip execute [--scenario NAME] [--goal-rpy-deg R P Y] [--goal-contact X Y]
+  [--closed-loop off|mocap]``: plan a rolling manoeuvre on the gripper, map it onto the jaws
+  and pads and execute it in the station, open loop or correcting it from the measured pose
   (``--json``, ``--html``, ``--plot``: planned against achieved).
 - ``dxgrip scenarios``: the named scenarios of every kind, the command each is made for and a
   one-line description (the first sentence of the YAML comment above its entry).
@@ -345,12 +346,13 @@ def _explore(args) -> int:
 #: targets): ``dxgrip execute`` exits 1 beyond them.
 EXECUTE_ANGLE_DEG = 3.0
 EXECUTE_CONTACT_M = 0.002
+#: The same closed loop (the closed-loop issue's targets).
+CLOSED_LOOP_ANGLE_DEG = 1.0
+CLOSED_LOOP_CONTACT_M = 0.001
 
 
 def _execute(args) -> int:
     import dataclasses
-
-    import numpy as np
 
     from drake_dxgrip.execution import run_execution
     from drake_dxgrip.gripper import dxgrip_geometry
@@ -364,6 +366,9 @@ def _execute(args) -> int:
     goal = {key: [float(v) for v in value] for key, value in (
         ("goal_rpy_deg", args.goal_rpy_deg), ("goal_contact", args.goal_contact))
         if value is not None}
+    if args.closed_loop is not None:
+        goal["closed_loop"] = dataclasses.replace(scenario.execution.closed_loop,
+                                                  mode=args.closed_loop)
     if goal:
         scenario = dataclasses.replace(scenario, execution=dataclasses.replace(
             scenario.execution, **goal))
@@ -392,19 +397,64 @@ def _execute(args) -> int:
               f"motion {summary['motion_time_s']:.1f} s (lower pad turned "
               f"{summary['lower_pad_turning_rad']:.1f} rad), {summary['sim_time_s']:.1f} s "
               f"simulated at {summary['realtime_rate']:.2f}x real time"
+              + (f"; closed loop ({result.closed_loop}): {summary['replans']['count']} "
+                 f"corrections" if result.closed_loop != "off" else "")
               + "".join(f"; wrote {path}" for path in (summary["html"], summary["plot"]) if path))
     _wait(args, meshcat)
+    status = _execution_status("execute", result)
+    if status:
+        return status
+    return _output_status(outputs)
+
+
+def _execution_status(command: str, result) -> int:
+    """1 (saying why on stderr) when an executed manoeuvre lost the grasp or missed the goal
+    beyond the targets of its loop, else 0."""
+    import numpy as np
+
     if result.grasp_lost_at is not None:
-        print(f"dxgrip execute: the grasp was lost at t = {result.grasp_lost_at:.3f} s "
+        print(f"dxgrip {command}: the grasp was lost at t = {result.grasp_lost_at:.3f} s "
               f"({result.grasp_lost_reason}); the run stopped there", file=sys.stderr)
         return 1
-    if (np.degrees(result.error_angle) > EXECUTE_ANGLE_DEG
-            or result.error_contact > EXECUTE_CONTACT_M):
-        print(f"dxgrip execute: missed the goal: {np.degrees(result.error_angle):.2f} deg and "
-              f"{result.error_contact * 1e3:.2f} mm off, beyond {EXECUTE_ANGLE_DEG:g} deg / "
-              f"{EXECUTE_CONTACT_M * 1e3:g} mm (open loop: see the README)", file=sys.stderr)
+    angle, contact, loop = ((EXECUTE_ANGLE_DEG, EXECUTE_CONTACT_M, "open loop: see the README")
+                            if result.closed_loop == "off" else
+                            (CLOSED_LOOP_ANGLE_DEG, CLOSED_LOOP_CONTACT_M, "closed loop"))
+    if np.degrees(result.error_angle) > angle or result.error_contact > contact:
+        failed = [c["failed"] for c in result.replans if "failed" in c]
+        print(f"dxgrip {command}: missed the goal: {np.degrees(result.error_angle):.2f} deg "
+              f"and {result.error_contact * 1e3:.2f} mm off, beyond {angle:g} deg / "
+              f"{contact * 1e3:g} mm ({loop}"
+              + (f"; the corrections stopped: {failed[0]}" if failed else "") + ")",
+              file=sys.stderr)
         return 1
-    return _output_status(outputs)
+    return 0
+
+
+def _pipeline(args) -> int:
+    from drake_dxgrip.pipeline import pipeline_scenarios, run_pipeline
+
+    explore, execute = _load_scenario(args.command, lambda: pipeline_scenarios(
+        args.object, args.goal_rpy_deg, args.goal_contact or (0.0, 0.0),
+        closed_loop=args.closed_loop, explore_duration=args.explore_duration))
+    bar = Progress(enabled=not args.quiet, desc="pipeline")
+    try:
+        result = run_pipeline(explore, execute, progress=lambda t, total: bar(
+            t, total, f"t = {t:.2f} s of {total:.2f} s"))
+    finally:
+        bar.close()
+    summary = {"object": args.object, **result.to_dict()}
+    if args.json:
+        print(json_text(summary))
+    else:
+        e, r = summary["error"], summary["reconstruction"]
+        print(f"dxgrip pipeline: {args.object}, reconstructed to "
+              f"{r.get('rms_radial_error_rel', float('nan')) * 100:.2f} % rms (lambda "
+              f"{r['regularization']:.3g}), goal R_GO rpy {list(args.goal_rpy_deg)} deg: ended "
+              f"{e['angle_deg']:.2f} deg and {e['contact_m'] * 1e3:.2f} mm from it ("
+              f"{result.execution.closed_loop if result.execution.closed_loop != 'off' else 'open'}"
+              f" loop, {summary['replans']['count']} corrections); phases "
+              + ", ".join(f"{k} {v:.0f} s" for k, v in summary["phase_times_s"].items()))
+    return _execution_status("pipeline", result.execution)
 
 
 def _simulate(args) -> int:
@@ -700,9 +750,33 @@ def build_parser() -> argparse.ArgumentParser:
     exe.add_argument("--goal-contact", nargs=2, type=float, metavar=("X", "Y"),
                      help="the goal contact point on the lower pad, in G (m; default its "
                           "centre)")
+    exe.add_argument("--closed-loop", metavar="MODE",
+                     help="close the loop on the measured pose: after each motion, plan a "
+                          "correction from it while it is off the goal "
+                          "(execution.closed_loop.mode; mocap: the true pose with 0.2 mm / "
+                          "0.2 deg of noise; estimate: the shape reconstructor's pose "
+                          "estimate from the tactile sensing); default the scenario's (off: "
+                          "open loop)")
     exe.add_argument("--plot", metavar="PNG", help="draw planned against achieved: the lower "
                                                    "contact on the pad, the joints, the error")
     exe.set_defaults(func=_execute)
+    pipe = sub.add_parser("pipeline", help="explore an unknown object, reconstruct it, plan on "
+                                           "the reconstruction and execute on the object")
+    pipe.add_argument("--object", required=True, help=_OBJECT_HELP)
+    pipe.add_argument("--goal-rpy-deg", nargs=3, type=float, required=True,
+                      metavar=("R", "P", "Y"), help="the goal orientation R_GO (Drake "
+                                                    "RollPitchYaw, degrees) in G")
+    pipe.add_argument("--goal-contact", nargs=2, type=float, metavar=("X", "Y"),
+                      help="the goal contact point on the lower pad, in G (m; default its "
+                           "centre)")
+    pipe.add_argument("--closed-loop", metavar="MODE",
+                      help="off, mocap or estimate (execution.closed_loop.mode; default off)")
+    pipe.add_argument("--explore-duration", type=float, metavar="S",
+                      help="simulated seconds of exploration (default the explore "
+                           "scenario's, 20)")
+    pipe.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    pipe.add_argument("--quiet", action="store_true", help="no progress display")
+    pipe.set_defaults(func=_pipeline)
     scenarios = sub.add_parser("scenarios", help="list the named scenarios of every kind and "
                                                  "the commands that take them")
     scenarios.add_argument("--json", action="store_true", help="print the list as JSON")

@@ -17,7 +17,18 @@
    ``phi``) and timed under the joints' limits (:func:`~drake_dxgrip.pad_mapping.time_scale`);
    a plan that needs the upper contact off its pad is refused there, before it runs;
 4. a :class:`PadCommandSource` plays the trajectories into the station's external task inputs;
-   the run stops when the grasp is lost; after ``hold_time`` the final pose is measured.
+   the run stops when the grasp is lost; after ``hold_time`` the final pose is measured;
+5. closed loop (``execution.closed_loop``, the closed-loop issue): after each motion the pose
+   is measured (``mocap``: the true pose with seeded noise; ``estimate``: the
+   :class:`~drake_dxgrip.systems.shape_reconstructor.ShapeReconstructor`'s estimate from the
+   contacts, started at the settled pose) and, while it is off the goal by more than the
+   loop's tolerance, a correction is planned from it to the goal (steps 2-3, the turn about
+   the pad normal left free for a goal at the pad's centre), mapped from the commands the
+   gripper holds (so the commands continue without a jump: every plan starts and ends at
+   rest) and played.  The plans are local-local in effect: a correction from a pose a few
+   degrees off is a few centimetres of rolling, and ends a fraction of that off.  A
+   correction that cannot be planned or mapped ends the loop, with why, and the run keeps
+   what it executed.
 
 The result (:class:`ExecutionResult`) has the start, goal, planned and achieved ``X_GO`` and
 the errors: the angle between achieved and goal ``R_GO``, and the distance between achieved
@@ -34,7 +45,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
-from drake_dxgrip.errors import ExecutionError, ScenarioError
+from drake_dxgrip.errors import ExecutionError, PlanningError, ScenarioError
+from drake_dxgrip.geometry.rotations import exp_so3
 from drake_dxgrip.gripper import dxgrip_geometry, separation_and_offset
 from drake_dxgrip.objects import object_surface
 from drake_dxgrip.pad_mapping import (
@@ -47,14 +59,27 @@ from drake_dxgrip.pad_mapping import (
 )
 from drake_dxgrip.planners.obstacles import Obstacles
 from drake_dxgrip.planners.rolling_planner import plan_rolling
-from drake_dxgrip.planners.sampling import nearest_turn_about_z, rotation_angle
+from drake_dxgrip.planners.sampling import nearest_turn_about_z, rotation_angle, tilt_angle
 from drake_dxgrip.planners.scenario import ObstaclesSpec, WorkspaceSpec
 from drake_dxgrip.rolling import resting_pose
 from drake_dxgrip.runs import _GraspWatch, _MeshcatSession, advance, make_simulator
 from drake_dxgrip.scenario import StationScenario, check_grasp_can_form
-from drake_dxgrip.station import MakeDxGripStation, export_all_outputs, station_plant
+from drake_dxgrip.station import (
+    AddShapeReconstructor,
+    MakeDxGripStation,
+    export_all_outputs,
+    station_plant,
+)
 
-__all__ = ["ExecutionResult", "PadCommandSource", "best_lower_pad_angle", "run_execution"]
+__all__ = ["ExecutionResult", "PadCommandSource", "best_lower_pad_angle", "run_execution",
+           "scaled_surface"]
+
+
+@dataclass
+class _Segment:
+    plan: object  # the RollingPlan
+    trajectories: PadTrajectories
+    start_time: float  # s, simulated
 
 
 @dataclass
@@ -122,6 +147,10 @@ def best_lower_pad_angle(R_LO_start, R_GO_goal) -> float:
 #: (the mapping's turns optimisation works at 0.97 of it: a plan inside needs no turn).
 TURN_FREE_MARGIN = 0.95
 
+#: Closed loop on the estimate: the reconstructor samples the surface every this many plant
+#: steps (it estimates the pose at every one); the samples are not used.
+ESTIMATE_SAMPLE_EVERY = 1000
+
 #: The columns of :attr:`ExecutionResult.trace`.
 TRACE_COLUMNS = ("t", "contact_x", "contact_y", "planned_contact_x", "planned_contact_y",
                  "offset", "lower_pad", "upper_pad", "commanded_offset", "commanded_lower_pad",
@@ -168,6 +197,17 @@ class ExecutionResult:
     # and planned (m), the offset (m) and the pad angles about G's z (rad) achieved and
     # commanded.
     trace: np.ndarray = field(default_factory=lambda: np.zeros((0, len(TRACE_COLUMNS))))
+    # Closed loop (execution.closed_loop): its mode ("off": open loop), and every check of the
+    # measured pose after a motion: its time (s), the measured error from the goal
+    # (measured_angle_deg, measured_contact_m) and whether a correction was planned from it
+    # (replanned, with its rolling_length_m and planning_time_s) or why not (failed).
+    closed_loop: str = "off"
+    replans: list = field(default_factory=list)
+    # (start time (s), trajectories) of every plan played, the first and the corrections.
+    segments: list = field(default_factory=list)
+    # The surface the plans were made and mapped on (in O; moved in by the penetration when
+    # execution.rolling_surface is "penetrated").
+    surface_planned_on: object = None
 
     @property
     def realtime_rate(self) -> float:
@@ -203,6 +243,10 @@ class ExecutionResult:
             "realtime_rate": self.realtime_rate,
             "grasp_lost_at_s": self.grasp_lost_at,
             "grasp_lost_reason": self.grasp_lost_reason,
+            "closed_loop": self.closed_loop,
+            "replans": {"count": sum(1 for r in self.replans if r["replanned"]),
+                        "times_s": [r["t_s"] for r in self.replans if r["replanned"]],
+                        "checks": self.replans},
         }
 
 
@@ -215,12 +259,31 @@ def _resting_on_pad(surface, X_LO: RigidTransform):
     return resting_pose(surface, contact, R), contact
 
 
+def scaled_surface(surface, scale: float):
+    """``surface`` (a sphere, an ellipsoid or a spherical-harmonic surface) scaled by ``scale``
+    about its origin."""
+    from drake_dxgrip.geometry import Ellipsoid, Sphere, SphericalHarmonicSurface
+
+    if scale == 1.0:
+        return surface
+    if isinstance(surface, Sphere):
+        return Sphere(surface.r * scale)
+    if isinstance(surface, Ellipsoid):
+        return Ellipsoid(*(np.asarray(surface.semi_axes) * scale))
+    if isinstance(surface, SphericalHarmonicSurface):
+        return SphericalHarmonicSurface(surface.coefficients * scale, surface.degree)
+    raise ScenarioError(f"execution.planned_object_scale cannot scale {surface!r}")
+
+
 def effective_surface(surface, depth: float):
     """The surface the object rolls on between compliant pads: ``surface`` moved inward along
     its normal by ``depth`` metres (the pads' covers are squeezed by about that much).  A
     sphere or an ellipsoid keeps its kind (the ellipsoid's semi-axes each shorter by
-    ``depth``: the inward offset surface to first order in ``depth`` times the curvature)."""
-    from drake_dxgrip.geometry import Ellipsoid, Sphere
+    ``depth``: the inward offset surface to first order in ``depth`` times the curvature); a
+    spherical-harmonic surface (a reconstruction) gets a radius shorter by ``depth`` (along its
+    normal that is ``depth`` times the cosine between the normal and the radius, 0.96 at
+    worst on the 30 x 25 x 22 mm ellipsoid)."""
+    from drake_dxgrip.geometry import Ellipsoid, Sphere, SphericalHarmonicSurface
 
     if depth == 0.0:
         return surface
@@ -228,9 +291,32 @@ def effective_surface(surface, depth: float):
         return Sphere(surface.r - depth)
     if isinstance(surface, Ellipsoid):
         return Ellipsoid(*(np.asarray(surface.semi_axes) - depth))
-    raise ScenarioError(f"execution.rolling_surface 'penetrated' needs a sphere or an "
-                        f"ellipsoid (an offset surface of {surface!r} is not implemented); "
-                        "use 'nominal'")
+    if isinstance(surface, SphericalHarmonicSurface):
+        coefficients = np.array(surface.coefficients, float)
+        coefficients[0] -= depth / _Y00
+        return SphericalHarmonicSurface(coefficients, surface.degree)
+    raise ScenarioError(f"execution.rolling_surface 'penetrated' needs a sphere, an "
+                        f"ellipsoid or a spherical-harmonic surface (an offset surface of "
+                        f"{surface!r} is not implemented); use 'nominal'")
+
+
+#: The constant real spherical harmonic Y_00 = 1 / (2 sqrt(pi)).
+_Y00 = 0.5 / np.sqrt(np.pi)
+
+
+def _relative_spin(traj: PadTrajectories) -> float:
+    """The upper pad's total turn relative to the lower pad (rad) along ``traj``."""
+    lower = traj.lower_pad.vector_values(traj.times)[0]
+    return float(np.abs(np.diff(traj.upper_pad.vector_values(traj.times)[0] - lower)).sum())
+
+
+def _upper_contact_radius(surface, X_LO: RigidTransform, commands) -> float:
+    """How far (m) the upper contact of the object at ``X_LO`` is from the upper pad's centre
+    where the ``commands`` (offset, upper pad, lower pad) put it."""
+    R = X_LO.rotation().matrix()
+    q = X_LO.translation() + R @ surface.support_point(R.T @ _Z3)
+    c_U = _Rz(-commands[2]).matrix()[:2, :2] @ [commands[0], 0.0]
+    return float(np.linalg.norm(q[:2] - c_U))
 
 
 def _Rz(phi) -> RotationMatrix:
@@ -253,9 +339,13 @@ def _penetration(surface, X_LO: RigidTransform, plant, plant_context, X_WG) -> f
 _Z3 = np.array([0.0, 0.0, 1.0])
 
 
-def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> ExecutionResult:
+def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
+                  surface=None) -> ExecutionResult:
     """Plan ``scenario.execution``'s goal on the gripper from the settled grasp, execute it in
     the station and measure the result (see the module docstring).
+
+    ``surface`` (in the object's frame O, optional) is the surface planned on and mapped
+    instead of the object's own analytic one: a reconstruction (drake_dxgrip.pipeline).
 
     Raises
     ------
@@ -270,11 +360,12 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
         the numbers; raised after the settling, before the motion.
     """
     x = scenario.execution
-    surface = object_surface(scenario.object)
+    surface = object_surface(scenario.object) if surface is None else surface
     if surface is None:
         raise ScenarioError(f"dxgrip execute plans on the object's analytic surface; "
                             f"{scenario.object!r} has none (use sphere:, ellipsoid: or "
                             "harmonics:)")
+    surface = scaled_surface(surface, x.planned_object_scale)
     if x.turn_free and not centrally_symmetric(surface):
         raise ScenarioError(f"scenario field 'execution.turn_free' needs an object symmetric "
                             f"about its centre (sphere: or ellipsoid:), got "
@@ -287,6 +378,11 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
     source = builder.AddNamedSystem("commands", PadCommandSource(x.initial_offset))
     for port in ("offset", "pad_angles", "pad_rates", "offset_rate"):
         builder.Connect(source.GetOutputPort(port), station.GetInputPort(f"jaw.{port}"))
+    cl = x.closed_loop
+    recon = None
+    if cl.mode == "estimate":  # the pose estimate alone: no samples, no fit
+        recon = AddShapeReconstructor(builder, station, use_tactile=cl.contacts == "tactile",
+                                      degree=None, sample_every=ESTIMATE_SAMPLE_EVERY)
     export_all_outputs(builder, station)
     diagram = builder.Build()
     diagram.set_name("dxgrip_execution")
@@ -316,7 +412,116 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
         return X_WG_now().inverse() @ obj.EvalPoseInWorld(plant_context), \
             float(lower_joint.get_angle(plant_context))
 
+    noise = np.random.default_rng(cl.seed)
+    R_GO_goal = RollPitchYaw(np.radians(x.goal_rpy_deg)).ToRotationMatrix().matrix()
+    goal_contact = np.asarray(x.goal_contact, float)
+
+    def measured_X_GO() -> RigidTransform:
+        # What closed loop sees: the pose estimated from the contacts, or the true pose with
+        # the motion capture's noise.
+        if cl.mode == "estimate":
+            return X_WG_now().inverse() @ recon.GetOutputPort("estimated_pose").Eval(
+                recon.GetMyContextFromRoot(context))
+        X_GO, _ = X_GO_now()
+        if cl.mode == "off":
+            return X_GO
+        sigma_p, sigma_a = cl.position_noise / np.sqrt(3.0), np.radians(cl.angle_noise_deg) \
+            / np.sqrt(3.0)
+        dR = RotationMatrix(exp_so3(noise.normal(0.0, sigma_a, 3), 1.0))
+        return RigidTransform(dR @ X_GO.rotation(),
+                              X_GO.translation() + noise.normal(0.0, sigma_p, 3))
+
+    def goal_error(X_GO: RigidTransform, phi: float) -> tuple[float, float]:
+        # Angle (rad) and contact distance (m) of a pose in G from the goal.
+        X_LO = RigidTransform(_Rz(-phi)) @ X_GO
+        _, c_L = _resting_on_pad(surface, X_LO)
+        c_G = _Rz(phi).matrix()[:2, :2] @ c_L
+        return (rotation_angle(X_GO.rotation().matrix(), R_GO_goal),
+                float(np.linalg.norm(c_G - goal_contact)))
+
+    def plan_and_map(X_LO_start, commands, position_tolerance, angle_tolerance,
+                     free_turn=x.free_turn, upper_pad_radius=x.upper_pad_radius,
+                     final_turn_room=True):
+        # A plan from X_LO_start (in L at the lower pad's commanded angle) to the goal, mapped
+        # from the commands (offset, upper pad, lower pad) the gripper holds, and timed.
+        offset0, upper0, phi0 = commands
+        phi_goal = best_lower_pad_angle(X_LO_start.rotation().matrix(), R_GO_goal)
+        R_LO_goal = _Rz(-phi_goal).matrix() @ R_GO_goal
+        c_L_goal = _Rz(-phi_goal).matrix()[:2, :2] @ goal_contact
+        X_LO_goal = resting_pose(surface, c_L_goal, R_LO_goal)
+        obstacles = Obstacles.from_spec(surface, ObstaclesSpec(workspace=WorkspaceSpec(
+            center=[0.0, 0.0], radius=x.lower_pad_radius)))
+        gripper = None
+        if x.turn_free:  # no hole about the lower pad's axis: with one (2 mm), the direct
+            # planner solved 0 of 11 pieces of execute_sphere; the mapping turns there
+            gripper = turn_free_constraints(
+                surface, X_LO_start, _Rz(-phi0).matrix()[:2, :2] @ [offset0, 0.0],
+                rho_max=TURN_FREE_MARGIN * x.upper_pad_radius,
+                d_min=0.0, d_max=MAX_OFFSET - 0.001)
+        # free_turn: a goal at the pad's centre stays there when the lower pad turns, so any
+        # turn about its normal will do, and the lower pad's final turn makes up the rest.
+        plan = plan_rolling(surface, X_LO_start, X_LO_goal, obstacles,
+                            position_tolerance=position_tolerance,
+                            angle_tolerance=angle_tolerance,
+                            settings=x.planner, state_constraints=gripper,
+                            free_goal_yaw=free_turn)
+        if free_turn:
+            phi_goal = best_lower_pad_angle(plan.predicted_final_pose.rotation().matrix(),
+                                            R_GO_goal)
+        traj = map_plan(surface, X_LO_start, plan.plane_path, offset0=offset0,
+                        lower_pad0=phi0, upper_pad0=upper0, speed=x.max_contact_speed,
+                        step=2e-4, upper_pad_radius=upper_pad_radius,
+                        final_lower_pad=phi_goal, final_turn_room=final_turn_room)
+        return plan, time_scale(traj, max_contact_speed=x.max_contact_speed)
+
+    # A goal at the pad's centre stays there when the lower pad turns (free_turn's condition).
+    centred = bool(np.hypot(*goal_contact) <= x.position_tolerance
+                   and x.planner.method == "direct")
     wall = time.perf_counter()
+    preparation = 0.0
+    segments: list[_Segment] = []
+    replans: list[dict] = []
+    history, trace = [], []
+
+    def record(t):
+        # The achieved X_LO against the current plan's at the same time (its tube), and both
+        # contacts in G and the joints, achieved and commanded.
+        seg = segments[-1]
+        kin, t_local = seg.trajectories.kinematics, t - seg.start_time
+        k = min(int(np.searchsorted(kin.t, t_local)), len(kin.t) - 1)
+        X_GO, phi = X_GO_now()
+        X_LO = RigidTransform(_Rz(-phi)) @ X_GO
+        _, c = _resting_on_pad(surface, X_LO)
+        t_motion = t - segments[0].start_time
+        history.append((t_motion, rotation_angle(X_LO.rotation().matrix(), kin.R_LO[k]),
+                        float(np.linalg.norm(c - kin.c_L[k, :2]))))
+        offset, upper_c, phi_c = seg.trajectories.values(min(t_local,
+                                                             seg.trajectories.duration))
+        trace.append([t_motion, *(_Rz(phi).matrix()[:2, :2] @ c),
+                      *(_Rz(phi_c).matrix()[:2, :2] @ kin.c_L[k, :2]),
+                      _offset_now(), phi, _upper_pad_now(), offset, phi_c, upper_c])
+        return False
+
+    def check(X_GO_meas, phi) -> dict:
+        # A measured pose against the goal, and against the true pose (the estimate's drift).
+        angle, contact = goal_error(X_GO_meas, phi)
+        X_GO_true, _ = X_GO_now()
+        R_meas = X_GO_meas.rotation().matrix()
+        return {"t_s": context.get_time(), "measured_angle_deg": float(np.degrees(angle)),
+                "measured_tilt_deg": float(np.degrees(tilt_angle(R_meas, R_GO_goal))),
+                "measured_contact_m": contact,
+                "measurement_error_deg": float(np.degrees(rotation_angle(
+                    R_meas, X_GO_true.rotation().matrix()))),
+                "measurement_error_m": float(np.linalg.norm(
+                    X_GO_meas.translation() - X_GO_true.translation()))}
+
+    def play(plan, traj):
+        t0 = context.get_time()
+        source.set_trajectories(source.GetMyMutableContextFromRoot(context), traj, t0)
+        segments.append(_Segment(plan, traj, t0))
+        advance(simulator, t0 + traj.duration + x.hold_time, chunk=0.1,
+                progress=progress, after_chunk=record)
+
     with _MeshcatSession(meshcat, plant, plant_context):
         advance(simulator, x.settle_time, progress=progress)
         settled = time.perf_counter()
@@ -324,98 +529,105 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None) -> 
         if failure or watch.lost_at is not None:
             raise ExecutionError(f"no grasp to execute from: {failure or watch.lost_reason}")
         X_GO_meas, phi0 = X_GO_now()
+        if recon is not None:  # the estimate starts from the settled pose
+            recon.set_initial_estimate(recon.GetMyMutableContextFromRoot(context),
+                                       obj.EvalPoseInWorld(plant_context))
         X_LO_meas = RigidTransform(_Rz(-phi0)) @ X_GO_meas
         depth = _penetration(surface, X_LO_meas, plant, plant_context, X_WG_now())
         if x.rolling_surface == "penetrated":
             surface = effective_surface(surface, depth)
         X_LO_start, _ = _resting_on_pad(surface, X_LO_meas)
         X_GO_start = RigidTransform(_Rz(phi0)) @ X_LO_start
-        R_GO_goal = RollPitchYaw(np.radians(x.goal_rpy_deg)).ToRotationMatrix().matrix()
-        phi_goal = best_lower_pad_angle(X_LO_start.rotation().matrix(), R_GO_goal)
-        R_LO_goal = _Rz(-phi_goal).matrix() @ R_GO_goal
-        c_L_goal = _Rz(-phi_goal).matrix()[:2, :2] @ np.asarray(x.goal_contact, float)
-        X_LO_goal = resting_pose(surface, c_L_goal, R_LO_goal)
-        X_GO_goal = resting_pose(surface, np.asarray(x.goal_contact, float), R_GO_goal)
-        obstacles = Obstacles.from_spec(surface, ObstaclesSpec(workspace=WorkspaceSpec(
-            center=[0.0, 0.0], radius=x.lower_pad_radius)))
-        gripper = None
-        if x.turn_free:  # no hole about the lower pad's axis: with one (2 mm), the direct
-            # planner solved 0 of 11 pieces of execute_sphere; the mapping turns there
-            gripper = turn_free_constraints(
-                surface, X_LO_start, _Rz(-phi0).matrix()[:2, :2] @ [x.initial_offset, 0.0],
-                rho_max=TURN_FREE_MARGIN * x.upper_pad_radius,
-                d_min=0.0, d_max=MAX_OFFSET - 0.001)
-        # free_turn: a goal at the pad's centre stays there when the lower pad turns, so any
-        # turn about its normal will do, and the lower pad's final turn makes up the rest.
-        plan = plan_rolling(surface, X_LO_start, X_LO_goal, obstacles,
-                            position_tolerance=x.position_tolerance,
-                            angle_tolerance=np.radians(x.angle_tolerance_deg),
-                            settings=x.planner, state_constraints=gripper,
-                            free_goal_yaw=x.free_turn)
-        if x.free_turn:
-            phi_goal = best_lower_pad_angle(plan.predicted_final_pose.rotation().matrix(),
-                                            R_GO_goal)
-        traj = map_plan(surface, X_LO_start, plan.plane_path, offset0=x.initial_offset,
-                        lower_pad0=phi0, upper_pad0=0.0, speed=x.max_contact_speed,
-                        step=2e-4, upper_pad_radius=x.upper_pad_radius,
-                        final_lower_pad=phi_goal)
-        traj = time_scale(traj, max_contact_speed=x.max_contact_speed)
-        planned = time.perf_counter()
-        phi_end = float(traj.lower_pad.vector_values(traj.times)[0][-1])
-        X_GO_planned = RigidTransform(_Rz(phi_end)) @ RigidTransform(
-            RotationMatrix(traj.kinematics.R_LO[-1]), traj.kinematics.p_LO[-1])
-        t_start = context.get_time()
-        source.set_trajectories(source.GetMyMutableContextFromRoot(context), traj, t_start)
-        kin = traj.kinematics
-        history, trace = [], []
-
-        def record(t):
-            # The achieved X_LO against the plan's at the same time (a tube for closed loop).
-            k = min(int(np.searchsorted(kin.t, t - t_start)), len(kin.t) - 1)
-            X_GO, phi = X_GO_now()
-            X_LO = RigidTransform(_Rz(-phi)) @ X_GO
-            _, c = _resting_on_pad(surface, X_LO)
-            history.append((t - t_start, rotation_angle(X_LO.rotation().matrix(), kin.R_LO[k]),
-                            float(np.linalg.norm(c - kin.c_L[k, :2]))))
-            # Both contacts in G, and the joints, achieved and planned.
-            offset, upper_c, phi_c = traj.values(min(t - t_start, traj.duration))
-            trace.append([t - t_start, *(_Rz(phi).matrix()[:2, :2] @ c),
-                          *(_Rz(phi_c).matrix()[:2, :2] @ kin.c_L[k, :2]),
-                          _offset_now(), phi, _upper_pad_now(), offset, phi_c, upper_c])
-            return False
-
-        advance(simulator, t_start + traj.duration + x.hold_time, chunk=0.1,
-                progress=progress, after_chunk=record)
+        X_GO_goal = resting_pose(surface, goal_contact, R_GO_goal)
+        if cl.mode != "off":  # closed loop starts from the measured pose as well
+            X_LO_start, _ = _resting_on_pad(surface, RigidTransform(_Rz(-phi0))
+                                            @ measured_X_GO())
+        plan, traj = plan_and_map(X_LO_start, (x.initial_offset, 0.0, phi0),
+                                  x.position_tolerance, np.radians(x.angle_tolerance_deg))
+        preparation += time.perf_counter() - settled
+        play(plan, traj)
+        for k in range(cl.max_replans + 1 if cl.mode != "off" else 0):
+            if watch.lost_at is not None:
+                break
+            X_GO_meas = measured_X_GO()
+            commands = traj.values(traj.duration)
+            event = check(X_GO_meas, commands[2])
+            if (event["measured_angle_deg"] <= cl.angle_tolerance_deg
+                    and event["measured_contact_m"] <= cl.position_tolerance):
+                replans.append({**event, "replanned": False})
+                break
+            if k == cl.max_replans:
+                replans.append({**event, "replanned": False,
+                                "failed": f"off the goal after {k} corrections "
+                                          "(execution.closed_loop.max_replans)"})
+                break
+            began = time.perf_counter()
+            X_LO_meas, _ = _resting_on_pad(surface, RigidTransform(_Rz(-commands[2]))
+                                           @ X_GO_meas)
+            try:
+                plan, traj = plan_and_map(
+                    X_LO_meas, commands, min(x.position_tolerance,
+                                             0.25 * cl.position_tolerance),
+                    np.radians(min(x.angle_tolerance_deg, 0.25 * cl.angle_tolerance_deg)),
+                    free_turn=x.free_turn or (cl.free_turn and centred),
+                    # Where the last motion left the upper contact farther out than the plans
+                    # keep it (its execution was off), the correction may start from there:
+                    # the mapping's turns keep the contact within 0.97 of the radius, and a
+                    # start beyond that costs turns of radians (spin slip) for nothing.
+                    upper_pad_radius=min(max(x.upper_pad_radius, (_upper_contact_radius(
+                        surface, X_LO_meas, commands) + 0.0003) / 0.97),
+                        g.pad_radius - 0.0005),
+                    # A correction's final turn is short: room for any turn would cost
+                    # radians of turns (measured: 1.9 against 0.4 rad on one correction).
+                    final_turn_room=False)
+            except PlanningError as exc:  # keep what was executed, say why it stopped
+                preparation += time.perf_counter() - began
+                replans.append({**event, "replanned": False, "failed": str(exc)})
+                break
+            preparation += time.perf_counter() - began
+            replans.append({**event, "replanned": True,
+                            "rolling_length_m": plan.rolling_length_m,
+                            "planning_time_s": plan.planning_time_s,
+                            "relative_spin_rad": _relative_spin(traj)})
+            play(plan, traj)
     wall = time.perf_counter() - wall
     X_GO_final, phi_final = X_GO_now()
     commanded = traj.values(traj.duration)
     tracking = {"offset_m": float(_offset_now() - commanded[0]),
                 "upper_pad_rad": float(_upper_pad_now() - commanded[1]),
                 "lower_pad_rad": float(phi_final - commanded[2])}
+    phi_end = float(commanded[2])
+    X_GO_planned = RigidTransform(_Rz(phi_end)) @ RigidTransform(
+        RotationMatrix(traj.kinematics.R_LO[-1]), traj.kinematics.p_LO[-1])
     X_LO_final = RigidTransform(_Rz(-phi_final)) @ X_GO_final
     _, c_L_final = _resting_on_pad(surface, X_LO_final)
     c_G_final = _Rz(phi_final).matrix()[:2, :2] @ c_L_final
     c_G_planned = _Rz(phi_end).matrix()[:2, :2] @ traj.kinematics.c_L[-1, :2]
-    phis = traj.lower_pad.vector_values(traj.times)[0]
+    first = segments[0]
+    lower = [s.trajectories.lower_pad.vector_values(s.trajectories.times)[0]
+             for s in segments]
     return ExecutionResult(
         X_GO_start=X_GO_start, X_GO_goal=X_GO_goal, X_GO_planned_final=X_GO_planned,
         X_GO_final=X_GO_final,
         error_angle=rotation_angle(X_GO_final.rotation().matrix(), R_GO_goal),
-        error_contact=float(np.linalg.norm(c_G_final - np.asarray(x.goal_contact))),
+        error_contact=float(np.linalg.norm(c_G_final - goal_contact)),
         execution_error_angle=rotation_angle(X_GO_final.rotation().matrix(),
                                              X_GO_planned.rotation().matrix()),
         execution_error_contact=float(np.linalg.norm(c_G_final - c_G_planned)),
         penetration=depth, final_tracking_error=tracking,
-        plan={"rolling_length_m": plan.rolling_length_m, "moves": plan.moves,
-              "planning_time_s": plan.planning_time_s,
-              "lower_bound_m": plan.lower_bound_m},
-        motion_time=traj.duration, final_lower_pad_angle=phi_end,
-        lower_pad_turning=float(np.abs(np.diff(phis)).sum()),
-        upper_contact_max=float(np.linalg.norm(traj.contact_on_upper_pad, axis=1).max()),
+        plan={"rolling_length_m": first.plan.rolling_length_m, "moves": first.plan.moves,
+              "planning_time_s": first.plan.planning_time_s,
+              "lower_bound_m": first.plan.lower_bound_m},
+        motion_time=context.get_time() - first.start_time - x.hold_time,
+        final_lower_pad_angle=phi_end,
+        lower_pad_turning=float(sum(np.abs(np.diff(p)).sum() for p in lower)),
+        upper_contact_max=float(max(np.linalg.norm(s.trajectories.contact_on_upper_pad,
+                                                   axis=1).max() for s in segments)),
         sim_time=context.get_time(), wall_time=wall,
-        simulation_wall_time=wall - (planned - settled), preparation_time=planned - settled,
+        simulation_wall_time=wall - preparation, preparation_time=preparation,
         grasp_lost_at=watch.lost_at,
         grasp_lost_reason=watch.lost_reason, trajectories=traj, history=history,
         trace=np.asarray(trace, float).reshape(-1, len(TRACE_COLUMNS)),
-        relative_spin=float(np.abs(np.diff(
-            traj.upper_pad.vector_values(traj.times)[0] - phis)).sum()))
+        relative_spin=float(sum(_relative_spin(s.trajectories) for s in segments)),
+        closed_loop=cl.mode, replans=replans, surface_planned_on=surface,
+        segments=[(s.start_time, s.trajectories) for s in segments])

@@ -611,10 +611,13 @@ def map_plan(surface, X_LO_start, plane_path, *, offset0: float, lower_pad0: flo
              upper_pad0: float = 0.0, speed: float = 0.02, step: float = 1e-4,
              turn_rate: float = 2.0, upper_pad_radius: float = 0.018,
              min_offset: float = MIN_OFFSET, max_offset: float = MAX_OFFSET,
-             final_lower_pad: float | None = None) -> PadTrajectories:
+             final_lower_pad: float | None = None,
+             final_turn_room: bool = True) -> PadTrajectories:
     """Map a rolling plan (its polyline ``plane_path`` in L, from ``X_LO_start``) onto the
     gripper's offset and pad angles, from the offset ``offset0`` and pad angles
-    ``lower_pad0``, ``upper_pad0`` (see the module docstring).
+    ``lower_pad0``, ``upper_pad0`` (see the module docstring).  ``offset0`` may be negative
+    (where an earlier mapping took the offset through 0): the commands continue from it
+    without a jump.
 
     Each segment of the polyline is rolled at up to ``speed`` m/s of contact speed
     (smoothstep: at rest at the vertices).  The upper pad turns relative to L (the hard
@@ -627,13 +630,58 @@ def map_plan(surface, X_LO_start, plane_path, *, offset0: float, lower_pad0: flo
     ``final_lower_pad`` (rad, optional) appends the *final turn*: the object, at rest on the
     lower pad, turns with it about the pad normal until the lower pad's angle is
     ``final_lower_pad`` (to the nearest multiple of 2 pi), the upper pad spinning about the
-    upper contact.  It changes ``R_GO`` by a rotation about G's z without any rolling.
+    upper contact.  It changes ``R_GO`` by a rotation about G's z without any rolling.  With
+    ``final_turn_room`` (the default) the turns leave the upper pad's centre farther from the
+    upper contact than the lower pad's axis is, so that the final turn could take the lower
+    pad anywhere (its circle about the contact encloses the axis); without it they do not
+    (that can cost radians of turns where the upper contact ends off the axis), and the
+    final turn goes the short way to ``final_lower_pad`` if it can without the offset
+    falling below ``min_offset``; if it cannot, the mapping is made with the room after all.
+    Corrections that end a few degrees from the lower pad's angle need no room
+    (drake_dxgrip.execution, closed loop).
 
     Raises :class:`PlanningError` if the upper contact would leave the upper pad (where and
     when), or the offset pass through 0.
     """
-    if not offset0 > 0.0:
-        raise PlanningError(f"the initial offset must be positive (m), got {offset0!r}: at 0 "
+    # The turns are chosen with the contact within a margin of the radius (the optimisation's
+    # Simpson propagation against the exact pass's RK4); where the exact pass still finds it
+    # beyond, the turns are chosen again with the contact kept closer to the centre.
+    error = None
+    rooms = [True] if final_turn_room or final_lower_pad is None else [False, True]
+    for room in rooms:
+        for margin in _RHO_MARGINS:
+            try:
+                return _map_plan(surface, X_LO_start, plane_path, offset0=offset0,
+                                 lower_pad0=lower_pad0, upper_pad0=upper_pad0, speed=speed,
+                                 step=step, turn_rate=turn_rate,
+                                 upper_pad_radius=upper_pad_radius, min_offset=min_offset,
+                                 max_offset=max_offset, final_lower_pad=final_lower_pad,
+                                 rho_margin=margin, room=room)
+            except _UpperContactOffPad as exc:
+                error = exc
+            except _NoShortFinalTurn as exc:
+                error = exc
+                break
+    raise error
+
+
+#: The fractions of the upper pad's radius the turns keep the contact within, tried in turn.
+_RHO_MARGINS = (0.97, 0.93, 0.89)
+
+
+class _UpperContactOffPad(PlanningError):
+    """The exact pass found the upper contact beyond the pad's radius."""
+
+
+class _NoShortFinalTurn(PlanningError):
+    """Without room for it, the final turn cannot reach the lower pad's angle."""
+
+
+def _map_plan(surface, X_LO_start, plane_path, *, offset0, lower_pad0, upper_pad0, speed, step,
+              turn_rate, upper_pad_radius, min_offset, max_offset, final_lower_pad,
+              rho_margin, room) -> PadTrajectories:
+    if not abs(offset0) > 0.0:
+        raise PlanningError(f"the initial offset must not be 0 (m), got {offset0!r}: at 0 "
                             "the lower pad's angle is undetermined")
     kin = plan_kinematics(surface, X_LO_start, plane_path, speed=speed, step=step)
     t_all = kin.t
@@ -675,9 +723,10 @@ def map_plan(surface, X_LO_start, plane_path, *, offset0: float, lower_pad0: flo
         np.zeros(1, int), "start")
     phases.clear()
     fractions = _segment_fractions(kin, vertices)
-    need = (np.linalg.norm(kin.q_L[-1, :2]) + 0.003) if final_lower_pad is not None else 0.0
+    need = (np.linalg.norm(kin.q_L[-1, :2]) + 0.003) if final_lower_pad is not None and room \
+        else 0.0
     alphas = _plan_turns(kin, vertices, fractions, _rot2(-theta, kin.q_L[0, :2] - c_U), theta,
-                         need, rho_max=0.97 * upper_pad_radius,
+                         need, rho_max=rho_margin * upper_pad_radius,
                          rho_limit=upper_pad_radius, d_min=min_offset,
                          d_max=max_offset)
     if abs(alphas[0]) > np.radians(0.1):
@@ -695,15 +744,17 @@ def map_plan(surface, X_LO_start, plane_path, *, offset0: float, lower_pad0: flo
         c_U, theta = Y[-1].copy(), float(theta + alpha)
     if final_lower_pad is not None:
         q0 = kin.q_L[-1, :2]
-        d, phi = _offset_and_lower_pad(np.vstack(C_), lower_pad0)
-        alpha = _final_turn(q0, c_U, phi[-1], float(final_lower_pad), np.sign(d[-1]))
+        d, phi = _offset_and_lower_pad(np.vstack(C_), lower_pad0, offset0)
+        alpha = (_final_turn(q0, c_U, phi[-1], float(final_lower_pad), np.sign(d[-1])) if room
+                 else _short_final_turn(q0, c_U, phi[-1], float(final_lower_pad),
+                                        np.sign(d[-1]), min_offset))
         if abs(alpha) > 1e-9:
             turn(alpha, len(t_all) - 1, q0)
     t = np.concatenate(T_)
     c_U, c_dot = np.vstack(C_), np.vstack(CD_)
     theta, Om, K = np.concatenate(TH_), np.concatenate(OM_), np.concatenate(K_)
     kin_t = _resampled(kin, K, t)
-    d, phi = _offset_and_lower_pad(c_U, lower_pad0)
+    d, phi = _offset_and_lower_pad(c_U, lower_pad0, offset0)
     if np.abs(d).min() < 1e-6:
         k = int(np.argmin(np.abs(d)))
         raise PlanningError(f"the offset passes through 0 (|d| = {abs(d[k]):.2e} m at "
@@ -716,7 +767,7 @@ def map_plan(surface, X_LO_start, plane_path, *, offset0: float, lower_pad0: flo
     far = np.linalg.norm(rho, axis=1)
     if far.max() > upper_pad_radius:
         k = int(np.argmax(far))
-        raise PlanningError(
+        raise _UpperContactOffPad(
             f"the plan needs the upper contact {far[k] * 1e3:.3g} mm from the upper pad's "
             f"centre at t = {t[k]:.3g} s (contact at {np.round(kin_t.q_L[k, :2] * 1e3, 2).tolist()}"
             f" mm in L), beyond its {upper_pad_radius * 1e3:.3g} mm")
@@ -747,18 +798,65 @@ def _resampled(kin: PlanKinematics, K, t) -> PlanKinematics:
                           take(kin.omega_L), take(kin.v_q), take(kin.q_dot))
 
 
-def _offset_and_lower_pad(c_U, lower_pad0):
+def _offset_and_lower_pad(c_U, lower_pad0, offset0):
     """The signed offset ``d`` and a continuous lower pad angle ``phi`` with
-    ``c_U = R(-phi) [d, 0]`` (rows of ``c_U``), ``phi[0]`` the start (``lower_pad0``):
-    ``d`` changes sign, rather than ``phi`` jumping by pi, where ``c_U`` passes through 0."""
+    ``c_U = R(-phi) [d, 0]`` (rows of ``c_U``), ``phi[0]`` and ``d[0]`` the start
+    (``lower_pad0``, ``offset0``): ``d`` changes sign, rather than ``phi`` jumping by pi, where
+    ``c_U`` passes through 0."""
     d = np.hypot(c_U[:, 0], c_U[:, 1])
     phi = np.arctan2(-c_U[:, 1], c_U[:, 0])
-    phi[0] = lower_pad0
+    phi[0], d[0] = lower_pad0, offset0
     for k in range(1, len(c_U)):
         base = np.arctan2(-c_U[k, 1], c_U[k, 0])
         m = np.round((phi[k - 1] - base) / np.pi)
         phi[k], d[k] = base + m * np.pi, d[k] if m % 2 == 0 else -d[k]
     return d, phi
+
+
+def _short_final_turn(q, c_U0, phi0, phi_goal, sign, min_offset):
+    """The least turn ``alpha`` of the upper pad about the upper contact ``q`` (in L) that
+    brings the lower pad's angle from ``phi0`` to ``phi_goal`` (mod 2 pi) with the upper pad's
+    centre never nearer the lower pad's axis than ``min_offset`` on the way."""
+    from scipy.optimize import brentq
+
+    r0 = c_U0 - q
+    goal = phi_goal + 2.0 * np.pi * np.round((phi0 - phi_goal) / (2.0 * np.pi))
+
+    def centre(alpha):
+        return q + _rot2(np.asarray(alpha, float), r0)
+
+    def phi_of(alpha):
+        c = centre(alpha)
+        return np.arctan2(-c[..., 1], c[..., 0]) + (0.0 if sign > 0 else np.pi)
+
+    best = None
+    for direction in (1.0, -1.0):
+        alphas = direction * np.linspace(0.0, np.pi, 3001)
+        c = centre(alphas)
+        clear = np.hypot(c[:, 0], c[:, 1]) >= min_offset
+        n_clear = len(alphas) if clear.all() else int(np.argmin(clear))
+        phis = np.unwrap(phi_of(alphas[:n_clear]))
+        phis += phi0 - phis[0]
+        hit = np.flatnonzero(np.diff(np.sign(phis - goal)) != 0)
+        if len(hit) == 0:
+            continue
+        a0, a1 = alphas[hit[0]], alphas[hit[0] + 1]
+        p0 = phis[hit[0]]
+
+        def f(alpha, p0=p0, a0=a0):
+            value = phi_of(alpha)
+            return value + 2.0 * np.pi * np.round((p0 - value) / (2.0 * np.pi)) - goal
+
+        alpha = float(brentq(f, min(a0, a1), max(a0, a1), xtol=1e-14))
+        if best is None or abs(alpha) < abs(best):
+            best = alpha
+    if best is None:
+        raise _NoShortFinalTurn(
+            f"the final turn cannot take the lower pad from {phi0:.3g} to {phi_goal:.3g} rad "
+            f"without its room (the upper contact {np.linalg.norm(q) * 1e3:.3g} mm from the "
+            f"lower pad's axis, the upper pad's centre {np.linalg.norm(r0) * 1e3:.3g} mm from "
+            "the contact)")
+    return best
 
 
 def _final_turn(q, c_U0, phi0, phi_goal, sign):

@@ -125,6 +125,39 @@ class ExplorationSpec:
     sample_steps: int = 1
 
 
+#: The sources of the measured pose ``execution.closed_loop.mode`` takes ("off": open loop).
+CLOSED_LOOP_MODES = ("off", "mocap", "estimate")
+
+
+@dataclass
+class ClosedLoopSpec:
+    """Closing the loop of ``dxgrip execute`` on the measured pose (drake_dxgrip.execution):
+    after each plan's motion the object's pose relative to the lower pad is measured and, while
+    it is farther from the goal than ``position_tolerance`` / ``angle_tolerance_deg``, a
+    correction is planned from it to the goal and executed, at most ``max_replans`` times."""
+
+    # "off" (open loop); "mocap": the plant's true pose of the object in G plus seeded
+    # Gaussian noise (a motion-capture system), the noise's rms magnitude position_noise (m)
+    # and angle_noise_deg (degrees; each axis carries a third of the variance); "estimate":
+    # the ShapeReconstructor's pose estimate (drake_dxgrip.systems.shape_reconstructor), from
+    # the contacts and the pads' motion, started at the settled pose and integrated through the
+    # whole execution, its contacts from `contacts` ("tactile": the pads' intrinsic tactile
+    # sensing; "exact": the plant's contact results).
+    mode: str = "off"
+    position_noise: float = 0.0002
+    angle_noise_deg: float = 0.2
+    contacts: str = "tactile"
+    seed: int = 0
+    # Replan while the measured pose is farther than these from the goal (m, degrees).  The
+    # corrections are planned to a quarter of them.
+    position_tolerance: float = 0.0005
+    angle_tolerance_deg: float = 0.5
+    max_replans: int = 6
+    # Plan the corrections with the turn about the pad normal left free (the lower pad's final
+    # turn takes it; execution.free_turn), where the goal contact is at the pad's centre.
+    free_turn: bool = True
+
+
 @dataclass
 class ExecutionSpec:
     """A rolling manoeuvre planned on the gripper and executed by it (``dxgrip execute``;
@@ -173,12 +206,18 @@ class ExecutionSpec:
     # contacts 1.7 / 3.9 -> 4.4 / 6.1 mm off, the -60 deg turn 3.3 -> 6.0 deg (its upper pad
     # turns 3.1 rad relative to the object instead of 1.0).  So it is off by default.
     free_turn: bool = False
+    # A model error, to measure what it costs: the planner and the mapping assume the object
+    # scaled by this about its origin (1 / 1.05: the object simulated is 5 % larger than the
+    # one planned on).  Together with pad_contact (the simulated pads' friction and modulus,
+    # which the planner does not see).
+    planned_object_scale: float = 1.0
     # The planner (drake_dxgrip.planners.scenario.PlannerSpec: method "direct" plans in a
     # pad-sized workspace).  The shortening stage stops after 40 steps (about 10 s here), so
     # that a scenario plans the same on every machine; the time limit is only a backstop.
     planner: PlannerSpec = field(default_factory=lambda: PlannerSpec(
         method="direct", time_limit=120.0, optimisation_time_limit=60.0,
         optimisation_steps=40))
+    closed_loop: ClosedLoopSpec = field(default_factory=ClosedLoopSpec)
 
 
 @dataclass
@@ -391,7 +430,8 @@ def validate_station_scenario(s: StationScenario) -> None:
             raise ScenarioError(f"scenario field 'execution.{key}' needs {n} finite numbers, "
                                 f"got {value}")
     for key in ("position_tolerance", "angle_tolerance_deg", "lower_pad_radius",
-                "upper_pad_radius", "initial_offset", "settle_time", "max_contact_speed"):
+                "upper_pad_radius", "initial_offset", "settle_time", "max_contact_speed",
+                "planned_object_scale"):
         value = getattr(x, key)
         if not (np.isfinite(value) and value > 0):
             raise ScenarioError(f"scenario field 'execution.{key}' must be a positive number, "
@@ -403,6 +443,26 @@ def validate_station_scenario(s: StationScenario) -> None:
         raise ScenarioError(f"scenario field 'execution.rolling_surface' must be 'penetrated' "
                             f"or 'nominal', got {x.rolling_surface!r}")
     validate_planner_spec(x.planner, "execution.planner")
+    cl = x.closed_loop
+    if cl.mode not in CLOSED_LOOP_MODES:
+        raise ScenarioError(f"scenario field 'execution.closed_loop.mode' must be one of "
+                            f"{', '.join(CLOSED_LOOP_MODES)}, got {cl.mode!r}")
+    if cl.contacts not in ("tactile", "exact"):
+        raise ScenarioError(f"scenario field 'execution.closed_loop.contacts' must be "
+                            f"'tactile' or 'exact', got {cl.contacts!r}")
+    for key in ("position_noise", "angle_noise_deg"):
+        value = getattr(cl, key)
+        if not (np.isfinite(value) and value >= 0):
+            raise ScenarioError(f"scenario field 'execution.closed_loop.{key}' must be a "
+                                f"number >= 0, got {value}")
+    for key in ("position_tolerance", "angle_tolerance_deg"):
+        value = getattr(cl, key)
+        if not (np.isfinite(value) and value > 0):
+            raise ScenarioError(f"scenario field 'execution.closed_loop.{key}' must be a "
+                                f"positive number, got {value}")
+    if not (isinstance(cl.max_replans, int) and cl.max_replans >= 0):
+        raise ScenarioError(f"scenario field 'execution.closed_loop.max_replans' must be a "
+                            f"whole number >= 0, got {cl.max_replans!r}")
     if x.turn_free and x.planner.method != "direct":
         raise ScenarioError(f"scenario field 'execution.turn_free' needs execution.planner."
                             f"method 'direct' (its constraints are on every planned state; "

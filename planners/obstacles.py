@@ -354,6 +354,8 @@ class Obstacles:
         distance is the gap between the two bounding boxes, a lower bound."""
         R, p = np.asarray(R_PO, dtype=float), np.asarray(p_PO, dtype=float)
         names, cols = [], []
+        if self._half_width == math.inf and self._height == math.inf and not self.boxes:
+            return names, np.zeros((len(R), 0))  # a workspace alone: no extents needed
         if self.exact:
             ext_hi = ext_lo = np.sqrt(np.einsum("nij,j->ni", R * R, self._a2))
         else:

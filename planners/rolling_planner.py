@@ -31,6 +31,7 @@ from drake_dxgrip.planners.sampling import (
     NoConfigurationPath,
     plan_configuration_path,
     rotation_angle,
+    tilt_angle,
 )
 from drake_dxgrip.planners.scenario import PlannerSpec
 from pydrake.math import RigidTransform, RotationMatrix
@@ -223,9 +224,7 @@ def _pose_error(surface, X_a: RigidTransform, X_b: RigidTransform, free_yaw: boo
     c_b = state_from_pose(surface, X_b, resting_tolerance=1e-6).x
     R_a, R_b = X_a.rotation().matrix(), X_b.rotation().matrix()
     if free_yaw:
-        n_a, n_b = R_a[2], R_b[2]  # rows 2: the plane's z in O; atan2 keeps small angles
-        return float(np.linalg.norm(c_a - c_b)), float(
-            np.arctan2(np.linalg.norm(np.cross(n_a, n_b)), n_a @ n_b))
+        return float(np.linalg.norm(c_a - c_b)), tilt_angle(R_a, R_b)
     return float(np.linalg.norm(c_a - c_b)), rotation_angle(R_a, R_b)
 
 

@@ -137,6 +137,15 @@ def rotation_angle(R_a, R_b) -> float:
     return float(np.arctan2(sin_part, cos_part))
 
 
+def tilt_angle(R_a, R_b) -> float:
+    """The least geodesic angle (radians) between ``R_a`` and ``R_b`` (rotations of an object in
+    a frame whose z is a plane's normal) over turns about that normal: the angle between the
+    normal's directions in the two object frames (rows 2), by ``atan2`` as
+    :func:`rotation_angle`."""
+    n_a, n_b = np.asarray(R_a)[2], np.asarray(R_b)[2]
+    return float(np.arctan2(np.linalg.norm(np.cross(n_a, n_b)), n_a @ n_b))
+
+
 def nearest_turn_about_z(R_from, R_to) -> float:
     """The angle ``theta`` (rad, in ``(-pi, pi]``) for which ``Rz(theta) R_to`` is nearest
     ``R_from`` (least geodesic angle): it maximises ``trace(R_from^T Rz(theta) R_to) =

@@ -89,8 +89,13 @@ OneOfEverything:
     max_contact_speed: 0.04
     hold_time: 0.3
     rolling_surface: nominal
+    planned_object_scale: 0.97
     planner: {time_limit: 60.0, seed: 3, max_moves: 10000, method: local_local,
               objective: feasible, optimisation_time_limit: 5.0, optimisation_steps: 30}
+    closed_loop: {mode: mocap, position_noise: 0.0003, angle_noise_deg: 0.3, seed: 4,
+                  contacts: exact,
+                  position_tolerance: 0.0007, angle_tolerance_deg: 0.7, max_replans: 3,
+                  free_turn: false}
 
 # Every field of the conveyor (paper mode C: a run of another kind, which OneOfEverything's
 # grasp cannot hold) set to a value other than its default, on a station that mode C accepts.

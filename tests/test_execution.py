@@ -71,6 +71,15 @@ def test_the_effective_surface_is_the_object_shrunk_by_the_depth():
     assert effective_surface(Sphere(0.02), 5e-4).r == pytest.approx(0.0195)
     e = effective_surface(Ellipsoid(0.03, 0.025, 0.022), 5e-4)
     assert np.allclose(e.semi_axes, [0.0295, 0.0245, 0.0215])
+    # A spherical-harmonic surface: the radius 0.5 mm shorter in every direction.
+    from drake_dxgrip.geometry import SphericalHarmonicSurface
+
+    h = SphericalHarmonicSurface([0.1, 0.0, 0.004, 0.002, 0.0, 0.001, -0.002, 0.0, 0.001])
+    d = np.array([0.2, -0.7, 0.5])
+    d /= np.linalg.norm(d)
+    rho = h.function.evaluate(d[None])[0]
+    assert effective_surface(h, 5e-4).function.evaluate(d[None])[0] == pytest.approx(
+        rho - 5e-4, abs=1e-12)
 
 
 def _spin_slip(lower_turn, upper_turn, offset, duration):
@@ -232,3 +241,67 @@ def test_no_grasp_to_execute_from_is_an_execution_error():
     with pytest.raises(ExecutionError, match="no grasp to execute from: the grasp was not "
                                              "established"):
         run_execution(scenario)
+
+
+@pytest.mark.slow
+def test_closed_loop_on_motion_capture_corrects_what_open_loop_misses():
+    """Closed loop (execution.closed_loop, mode mocap: the true pose with 0.2 mm / 0.2 deg of
+    seeded noise): after the plan's motion the measured pose is off the goal by several
+    degrees (open loop: 5-9 deg on this tilt, README); corrections planned from it, each
+    mapped from the commands the gripper holds, bring the true pose within the closed-loop
+    issue's 1 deg and 1 mm (measured 0.43 deg / 0.21 mm after three corrections)."""
+    scenario = load_named_station_scenario(
+        "execute", "execution: {goal_rpy_deg: [20, 0, 30], closed_loop: {mode: mocap}}")
+    result = run_execution(scenario)
+    assert result.grasp_lost_at is None
+    checks = result.replans
+    assert checks[0]["replanned"] and checks[0]["measured_angle_deg"] > 2.0
+    assert not checks[-1]["replanned"] and "failed" not in checks[-1]
+    assert np.degrees(result.error_angle) <= 1.0 and result.error_contact <= 0.001
+    # The last check measured the final pose, through the noise (0.2 deg rms).
+    assert abs(checks[-1]["measured_angle_deg"] - np.degrees(result.error_angle)) < 0.8
+    assert checks[-1]["measured_angle_deg"] <= 0.5 and checks[-1]["measured_contact_m"] <= 5e-4
+    # Every correction starts where the commands were: no jump at a splice.
+    segments = result.segments
+    assert len(segments) == 1 + sum(c["replanned"] for c in checks) >= 2
+    for (t_a, a), (t_b, b) in zip(segments[:-1], segments[1:]):
+        assert t_b >= t_a + a.duration
+        assert b.values(0.0) == pytest.approx(a.values(a.duration), abs=1e-12)
+    d = result.to_dict()
+    assert d["closed_loop"] == "mocap" and d["replans"]["count"] == len(segments) - 1
+    assert d["replans"]["times_s"] == sorted(d["replans"]["times_s"])
+    assert d["history"][-1]["t_s"] > segments[-1][0] - segments[0][0]
+
+
+def test_closed_loop_settings_are_checked():
+    for text, match in (
+            ("{mode: kalman}", "closed_loop.mode' must be one of off, mocap"),
+            ("{position_noise: -0.001}", "closed_loop.position_noise' must be a number >= 0"),
+            ("{angle_tolerance_deg: 0}", "closed_loop.angle_tolerance_deg' must be a positive"),
+            ("{max_replans: 1.5}", "closed_loop.max_replans. must be an integer"),
+            ("{max_replans: -1}", "closed_loop.max_replans. must be a whole number")):
+        with pytest.raises(ScenarioError, match=match):
+            load_named_station_scenario("execute", f"execution: {{closed_loop: {text}}}")
+    with pytest.raises(ScenarioError, match="planned_object_scale' must be a positive"):
+        load_named_station_scenario("execute", "execution: {planned_object_scale: 0}")
+
+
+@pytest.mark.parametrize("surface", [Sphere(0.02), Ellipsoid(0.03, 0.025, 0.022)])
+def test_a_scaled_surface_is_the_surface_scaled(surface):
+    from drake_dxgrip.execution import scaled_surface
+    from drake_dxgrip.geometry import SphericalHarmonicSurface
+
+    d = np.array([0.3, -0.5, 0.81])
+    d /= np.linalg.norm(d)
+    for s in (surface, SphericalHarmonicSurface([0.03 / 0.28209479177387814, 0.0, 0.002,
+                                                 0.0])):
+        assert scaled_surface(s, 1.05).support_point(d) == pytest.approx(
+            1.05 * s.support_point(d), rel=1e-9)
+
+
+def test_a_bad_closed_loop_mode_is_refused_before_simulating(dxgrip):
+    for command in (["execute"], ["pipeline", "--object", "sphere:0.022", "--goal-rpy-deg",
+                                  "0", "0", "30"]):
+        rc, out, err = dxgrip(*command, "--closed-loop", "kalman", "--quiet")
+        assert rc == 2 and out == ""
+        assert "closed_loop.mode' must be one of off, mocap, estimate, got 'kalman'" in err

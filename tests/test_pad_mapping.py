@@ -292,10 +292,32 @@ def test_time_scaling_matches_drakes_toppra_on_the_joint_limits_alone():
     assert theirs * 0.99 < ours < theirs * 1.05
 
 
-def test_offset_must_start_positive():
+def test_offset_must_start_off_zero():
     surface = Sphere(0.02)
-    with pytest.raises(PlanningError, match="initial offset must be positive"):
+    with pytest.raises(PlanningError, match="initial offset must not be 0"):
         map_plan(surface, RigidTransform([0, 0, 0.02]), [[0, 0], [0.01, 0]], offset0=0.0)
+
+
+def test_a_mapping_continues_from_a_negative_offset_without_a_jump():
+    # Closed loop maps each correction from the commands the gripper holds, and an earlier
+    # mapping may have taken the offset through 0.  The same plan mapped from (-d, phi)
+    # and from (d, phi + pi), the same pad centre, moves the pads alike: the offsets are
+    # opposite, the lower pad angles pi apart, and each starts at its own commands.
+    surface = Ellipsoid(0.030, 0.025, 0.022)
+    X_LO = resting_pose(surface, [0.0, 0.0], np.eye(3))
+    path = [[0.0, 0.0], [0.010, 0.0], [0.012, 0.008], [0.002, 0.006]]
+    neg = map_plan(surface, X_LO, path, offset0=-0.012, lower_pad0=0.4, upper_pad0=-0.2,
+                   step=1e-4, final_lower_pad=1.0)
+    pos = map_plan(surface, X_LO, path, offset0=0.012, lower_pad0=0.4 + np.pi,
+                   upper_pad0=-0.2 + np.pi, step=1e-4, final_lower_pad=1.0 + np.pi)
+    assert neg.values(0.0) == pytest.approx([-0.012, -0.2, 0.4], abs=1e-12)
+    d_neg, d_pos = (t.offset.vector_values(t.times)[0] for t in (neg, pos))
+    phi_neg, phi_pos = (t.lower_pad.vector_values(t.times)[0] for t in (neg, pos))
+    assert len(d_neg) == len(d_pos) > 100
+    assert np.abs(d_neg + d_pos).max() < 1e-9
+    assert np.abs(phi_pos - phi_neg - np.pi).max() < 1e-9
+    assert np.abs(np.diff(d_neg)).max() < 1e-3  # continuous: no flip of sign
+    _check_follows(surface, X_LO, neg)
 
 
 def test_time_scaling_keeps_the_path_and_the_limits():
@@ -325,3 +347,35 @@ def test_time_scaling_keeps_the_path_and_the_limits():
     assert max(ratios) <= 1.10 and speed.max() <= 0.05 * (1 + 1e-9)
     # Same path: rolled between the re-timed pads the object follows the plan.
     _check_follows(surface, X_LO, fast, tol=1e-6)
+
+
+def test_a_short_final_turn_needs_no_room_for_a_whole_turn():
+    # The ellipsoid tilted 0.4 rad about x and y: its upper contact is 11.5 mm off the lower
+    # pad's axis, and room for
+    # a final turn to any angle (the upper pad's centre farther from the contact than the
+    # axis) costs turns along the way.  A final turn of 0.1 rad needs none of that: without
+    # the room the mapping turns less, the object still follows the plan (an independent
+    # integration) and the lower pad ends at the angle asked for.
+    from pydrake.math import RollPitchYaw
+
+    surface = Ellipsoid(0.030, 0.025, 0.022)
+    X_LO = resting_pose(surface, [0.001, 0.0],
+                        RollPitchYaw(0.4, 0.4, 0.2).ToRotationMatrix().matrix())
+    path = [[0.001, 0.0], [-0.004, 0.003], [-0.006, -0.002], [0.0, -0.001]]
+    # The upper pad's centre 4 mm from the upper contact, on the side of the axis.
+    R = X_LO.rotation().matrix()
+    q = (X_LO.translation() + R @ surface.support_point(R.T @ [0.0, 0.0, 1.0]))[:2]
+    assert np.linalg.norm(q) > 0.011
+    c_U = q * (1.0 - 0.004 / np.linalg.norm(q))
+    offset0, lower0 = np.linalg.norm(c_U), np.arctan2(-c_U[1], c_U[0])
+    spins = {}
+    for room in (True, False):
+        traj = map_plan(surface, X_LO, path, offset0=offset0, lower_pad0=lower0,
+                        step=1e-4, final_lower_pad=lower0 + 0.1, final_turn_room=room)
+        phi = traj.lower_pad.vector_values(traj.times)[0]
+        assert abs((phi[-1] - lower0 - 0.1 + np.pi) % (2 * np.pi) - np.pi) < 1e-9
+        theta = traj.upper_pad.vector_values(traj.times)[0] - phi
+        spins[room] = np.abs(np.diff(theta)).sum()
+        assert np.abs(traj.offset.vector_values(traj.times)[0]).min() > 0.0009
+    assert spins[False] < 0.5 * spins[True], spins
+    _check_follows(surface, X_LO, traj)
