@@ -436,12 +436,7 @@ def _pipeline(args) -> int:
     explore, execute = _load_scenario(args.command, lambda: pipeline_scenarios(
         args.object, args.goal_rpy_deg, args.goal_contact or (0.0, 0.0),
         closed_loop=args.closed_loop, explore_duration=args.explore_duration))
-    bar = Progress(enabled=not args.quiet, desc="pipeline")
-    try:
-        result = run_pipeline(explore, execute, progress=lambda t, total: bar(
-            t, total, f"t = {t:.2f} s of {total:.2f} s"))
-    finally:
-        bar.close()
+    result = _with_progress(args, "pipeline", run_pipeline, explore, None, execute=execute)
     summary = {"object": args.object, **result.to_dict()}
     if args.json:
         print(json_text(summary))
