@@ -26,7 +26,9 @@ Layers, lowest first; a module imports only from its own layer and the ones belo
    roll, explore), :mod:`~drake_dxgrip.execution` (a plan executed by the gripper, on the
    runs' simulator and grasp watch, open loop or closed on the measured pose),
    :mod:`~drake_dxgrip.pipeline` (explore, reconstruct, plan on the reconstruction,
-   execute), :mod:`~drake_dxgrip.non_grasping` (a mode C run against
+   execute), :mod:`~drake_dxgrip.sweep` (the pipeline over a grid or random sample of
+   cells, on a process pool or Ray, into a resumable table),
+   :mod:`~drake_dxgrip.non_grasping` (a mode C run against
    the rim kinematics) and :mod:`~drake_dxgrip.visualization` (Meshcat on
    localhost, framing);
 7. :mod:`~drake_dxgrip.cli`, :mod:`~drake_dxgrip.console` (progress, summaries),
@@ -50,6 +52,7 @@ from drake_dxgrip.errors import (
     RollingError,
     ScenarioError,
     SensorError,
+    SweepError,
 )
 
 
@@ -126,6 +129,7 @@ __all__ = [
     "OutputError",
     "PlanningError",
     "ReconstructionError",
+    "SweepError",
     "RollingError",
     "ScenarioError",
     "SensorError",

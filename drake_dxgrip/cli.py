@@ -15,9 +15,14 @@ Subcommands:
   between the pads, estimate its pose, fit its shape (``--out recon.npz``, ``--mesh
   recon.obj``, ``--plot``, ``--html``, ``--json``: samples, coverage, accuracy, pose drift).
 - ``dxgrip execute [--scenario NAME] [--goal-rpy-deg R P Y] [--goal-contact X Y]
-  [--closed-loop off|mocap]``: plan a rolling manoeuvre on the gripper, map it onto the jaws
-  and pads and execute it in the station, open loop or correcting it from the measured pose
-  (``--json``, ``--html``, ``--plot``: planned against achieved).
+  [--closed-loop off|mocap|estimate]``: plan a rolling manoeuvre on the gripper, map it onto
+  the jaws and pads and execute it in the station, open loop or correcting it from the
+  measured pose (``--json``, ``--html``, ``--plot``: planned against achieved).
+- ``dxgrip pipeline --object SPEC --goal-rpy-deg R P Y [--closed-loop MODE]``: explore an
+  object, reconstruct it, plan on the reconstruction and execute on the object.
+- ``dxgrip sweep SWEEP [--engine local|ray] [--address ADDR] [--out results.csv|.parquet]``:
+  run the pipeline over a grid or random sample of cells (``smoke`` ships with dxgrip); the
+  table is resumable, ``--plot`` draws final against reconstruction error.
 - ``dxgrip scenarios``: the named scenarios of every kind, the command each is made for and a
   one-line description (the first sentence of the YAML comment above its entry).
 - ``dxgrip --version``: the versions of dxgrip and of Drake.
@@ -44,7 +49,7 @@ import traceback
 import warnings
 from pathlib import Path
 
-from drake_dxgrip.console import Progress, explore_text, json_text, wrote
+from drake_dxgrip.console import Progress, explore_text, json_text, sweep_text, wrote
 from drake_dxgrip.errors import DxGripError, ScenarioError
 
 
@@ -342,13 +347,6 @@ def _explore(args) -> int:
     return _output_status(outputs)
 
 
-#: What an executed manoeuvre must reach to count as done (the execution issue's open-loop
-#: targets): ``dxgrip execute`` exits 1 beyond them.
-EXECUTE_ANGLE_DEG = 3.0
-EXECUTE_CONTACT_M = 0.002
-#: The same closed loop (the closed-loop issue's targets).
-CLOSED_LOOP_ANGLE_DEG = 1.0
-CLOSED_LOOP_CONTACT_M = 0.001
 
 
 def _execute(args) -> int:
@@ -412,14 +410,15 @@ def _execution_status(command: str, result) -> int:
     beyond the targets of its loop, else 0."""
     import numpy as np
 
+    from drake_dxgrip.execution import goal_targets
+
     if result.grasp_lost_at is not None:
         print(f"dxgrip {command}: the grasp was lost at t = {result.grasp_lost_at:.3f} s "
               f"({result.grasp_lost_reason}); the run stopped there", file=sys.stderr)
         return 1
-    angle, contact, loop = ((EXECUTE_ANGLE_DEG, EXECUTE_CONTACT_M, "open loop: see the README")
-                            if result.closed_loop == "off" else
-                            (CLOSED_LOOP_ANGLE_DEG, CLOSED_LOOP_CONTACT_M, "closed loop"))
-    if np.degrees(result.error_angle) > angle or result.error_contact > contact:
+    angle, contact = goal_targets(result.closed_loop)
+    loop = "open loop: see the README" if result.closed_loop == "off" else "closed loop"
+    if not result.reached_goal:
         failed = [c["failed"] for c in result.replans if "failed" in c]
         print(f"dxgrip {command}: missed the goal: {np.degrees(result.error_angle):.2f} deg "
               f"and {result.error_contact * 1e3:.2f} mm off, beyond {angle:g} deg / "
@@ -450,6 +449,37 @@ def _pipeline(args) -> int:
               f" loop, {summary['replans']['count']} corrections); phases "
               + ", ".join(f"{k} {v:.0f} s" for k, v in summary["phase_times_s"].items()))
     return _execution_status("pipeline", result.execution)
+
+
+def _sweep(args) -> int:
+    from drake_dxgrip.plotting import plot_sweep
+    from drake_dxgrip.sweep import load_sweep, run_sweep, summarize
+
+    spec, cells = load_sweep(args.sweep)
+    outputs = _check_outputs(args, [("--out", args.out, "table"), ("--plot", args.plot, "png")])
+    bar = Progress(enabled=not args.quiet, desc="sweep")
+    try:
+        result = run_sweep(cells, args.out, engine=args.engine, workers=args.workers,
+                           address=args.address, retry_failed=args.retry_failed,
+                           progress=bar)
+    finally:
+        bar.close()
+    outputs.write("--plot", lambda p: plot_sweep(result.rows, p))
+    summary = {"sweep": args.sweep, "description": spec.description, "engine": args.engine,
+               "workers": result.workers, "cells": len(result.rows), "ran": result.ran,
+               "kept": result.kept, "wall_time_s": result.wall_time,
+               "cells_per_minute": result.cells_per_minute, "status": result.counts(),
+               "by_loop": summarize(result.rows), "out": args.out,
+               "plot": outputs.path("--plot"), "rows": result.rows}
+    if args.json:
+        print(json_text(summary))
+    else:
+        print(sweep_text(summary))
+    failed = summary["status"].get("failed", 0)
+    if failed:
+        print(f"dxgrip sweep: {failed} of {len(result.rows)} cells failed (their errors are in "
+              "the table)", file=sys.stderr)
+    return _output_status(outputs, 1 if failed else 0)
 
 
 def _simulate(args) -> int:
@@ -602,7 +632,7 @@ def _scenario_descriptions(path) -> dict:
 def _named_scenarios() -> list:
     """Every named scenario: ``{"name", "kind", "file", "commands", "description"}``; a
     station scenario with an ``exploration`` block is made for ``explore``, the others for
-    ``simulate`` (both commands take every station scenario)."""
+    ``simulate`` (both commands take every station scenario); then the named sweeps."""
     import yaml
 
     from drake_dxgrip.planners.scenario import named_scenarios
@@ -622,6 +652,13 @@ def _named_scenarios() -> list:
                         ["execute"] if "execution" in entry else ["simulate"])
             out.append({"name": name, "kind": kind, "file": f"models/scenarios/{filename}",
                         "commands": commands, "description": described.get(name, "")})
+    from drake_dxgrip.sweep import load_sweep, named_sweeps
+
+    for name in named_sweeps():
+        spec, cells = load_sweep(name)
+        out.append({"name": name, "kind": "sweep", "file": f"models/sweeps/{name}.yaml",
+                    "commands": ["sweep"],
+                    "description": f"{spec.description} ({len(cells)} cells)"})
     return out
 
 
@@ -643,6 +680,7 @@ def _scenarios(args) -> int:
                    "`dxgrip simulate --scenario NAME`, `dxgrip explore --scenario NAME` and "
                    "`dxgrip execute --scenario NAME` (each takes every one; in brackets the "
                    "command it is made for):",
+        "sweep": "Sweeps (models/sweeps/NAME.yaml), for `dxgrip sweep NAME`:",
     }
     kind = None
     for s in scenarios:
@@ -772,6 +810,26 @@ def build_parser() -> argparse.ArgumentParser:
     pipe.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     pipe.add_argument("--quiet", action="store_true", help="no progress display")
     pipe.set_defaults(func=_pipeline)
+    sw = sub.add_parser("sweep", help="run the pipeline over a grid or random sample of "
+                                      "cells, locally or on Ray, into a resumable table")
+    sw.add_argument("sweep", metavar="SWEEP", help="a sweep YAML file, or the name of one that "
+                                                   "ships with dxgrip (smoke)")
+    sw.add_argument("--engine", default="local", help="local (a process pool over the cores; "
+                                                      "the default) or ray")
+    sw.add_argument("--address", help="a Ray cluster's address (--engine ray; default: start "
+                                      "Ray on this machine)")
+    sw.add_argument("--workers", type=int, metavar="N",
+                    help="processes (local) or CPUs (ray, on this machine); default the cores")
+    sw.add_argument("--out", metavar="TABLE", help="the results table, .csv or .parquet: "
+                                                  "rewritten after every finished cell, and "
+                                                  "its cells skipped when run again")
+    sw.add_argument("--retry-failed", action="store_true",
+                    help="run the cells --out holds as failed again")
+    sw.add_argument("--plot", metavar="PNG", help="final error against reconstruction error, "
+                                                  "open against closed loop")
+    sw.add_argument("--json", action="store_true", help="print a JSON summary (and every row)")
+    sw.add_argument("--quiet", action="store_true", help="no progress display")
+    sw.set_defaults(func=_sweep)
     scenarios = sub.add_parser("scenarios", help="list the named scenarios of every kind and "
                                                  "the commands that take them")
     scenarios.add_argument("--json", action="store_true", help="print the list as JSON")

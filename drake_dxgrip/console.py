@@ -174,3 +174,53 @@ def explore_text(summary: dict) -> str:
     rows.append(("files", wrote(files) or "none written"))
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def sweep_text(summary: dict) -> str:
+    """``dxgrip sweep``'s table (a line per cell) and its summary per loop."""
+    lines = [f"dxgrip sweep {summary['sweep']}: {summary['cells']} cells ({summary['ran']} run "
+             f"on {summary['engine']} with {summary['workers']} workers, {summary['kept']} "
+             f"kept from the table) in {summary['wall_time_s']:.0f} s"
+             + (f", {summary['cells_per_minute']:.2f} cells/min" if summary["ran"] else "")]
+    rows = summary["rows"]
+    # The parameters that differ between cells, as columns (the rest are the same for all).
+    from drake_dxgrip.sweep import PARAMETER_COLUMNS
+
+    varied = [k for k, _ in PARAMETER_COLUMNS[1:]
+              if len({r[k] for r in rows}) > 1 and k != "closed_loop"]
+    width = {k: max(len(k), *(len(_cell(r[k])) for r in rows)) for k in varied}
+    head = (f"{'cell':12s} " + "".join(f"{k:>{width[k]}s} " for k in varied)
+            + f"{'loop':8s} {'status':10s} {'angle':>8s} {'contact':>8s} {'recon rms':>9s} "
+              f"{'corr':>4s} {'s':>5s}")
+    lines += ["", head, "-" * len(head)]
+
+    def number(v, fmt, scale=None):
+        return "-" if v is None else format(v if scale is None else v * scale, fmt)
+
+    for r in rows:
+        lines.append(f"{r['cell_id']:12s} "
+                     + "".join(f"{_cell(r[k]):>{width[k]}s} " for k in varied)
+                     + f"{r['closed_loop']:8s} "
+                     f"{r['status']:10s} {number(r['angle_error_deg'], '7.2f')}° "
+                     f"{number(r['contact_error_m'], '5.2f', 1e3)} mm "
+                     f"{number(r['recon_rms_rel'], '7.2f', 100)} % "
+                     f"{number(r['replans'], '4d')} {number(r['cell_s'], '5.0f')}")
+        if r["error"]:
+            lines.append(f"{'':12s} {r['status']}: {r['error'][:200]}")
+    lines.append("")
+    for loop, e in summary["by_loop"].items():
+        a, c = e["angle_error_deg"], e["contact_error_m"]
+        lines.append(f"{loop:8s}: {e['reached']} of {e['cells']} reached the goal"
+                     + (f", {e['failed']} failed" if e["failed"] else "")
+                     + (f"; angle median {a['median']:.2f}°, worst {a['worst']:.2f}°; contact "
+                        f"median {1e3 * c['median']:.2f} mm, worst {1e3 * c['worst']:.2f} mm"
+                        if a else ""))
+    if summary.get("out"):
+        lines.append(f"table: {summary['out']}")
+    if summary.get("plot"):
+        lines.append(f"wrote {summary['plot']}")
+    return "\n".join(lines)
+
+
+def _cell(value) -> str:
+    return "-" if value is None else f"{value:g}" if isinstance(value, float) else str(value)

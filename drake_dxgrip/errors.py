@@ -63,3 +63,9 @@ class OutputError(DxGripError, ValueError):
     """An output path that cannot or must not be written (a missing or read-only directory, a
     directory as the path, the wrong extension for the kind of file, an input of the same
     command); the message names the option, the path and what to give instead."""
+
+
+class SweepError(DxGripError, ValueError):
+    """A sweep that cannot run: a sweep file with an unknown key, a value of the wrong type, an
+    empty grid axis or no cells, a cell whose scenarios are invalid, an unknown engine or an
+    engine that is not installed; the message names the field, the cell or the engine."""

@@ -157,6 +157,22 @@ TRACE_COLUMNS = ("t", "contact_x", "contact_y", "planned_contact_x", "planned_co
                  "commanded_upper_pad")
 
 
+#: What an executed manoeuvre must reach to count as done, open loop (the execution issue's
+#: targets) and closed (the closed-loop issue's): degrees and metres off the goal.
+#: ``dxgrip execute`` exits 1 beyond them; a sweep's cell is "missed" beyond them.
+EXECUTE_ANGLE_DEG = 3.0
+EXECUTE_CONTACT_M = 0.002
+CLOSED_LOOP_ANGLE_DEG = 1.0
+CLOSED_LOOP_CONTACT_M = 0.001
+
+
+def goal_targets(closed_loop: str) -> tuple[float, float]:
+    """(degrees, metres) an execution with ``closed_loop`` mode must end within."""
+    if closed_loop == "off":
+        return EXECUTE_ANGLE_DEG, EXECUTE_CONTACT_M
+    return CLOSED_LOOP_ANGLE_DEG, CLOSED_LOOP_CONTACT_M
+
+
 @dataclass(kw_only=True)
 class ExecutionResult:
     """A manoeuvre planned on the gripper and executed (SI units; poses ``X_GO`` as
@@ -208,6 +224,13 @@ class ExecutionResult:
     # The surface the plans were made and mapped on (in O; moved in by the penetration when
     # execution.rolling_surface is "penetrated").
     surface_planned_on: object = None
+
+    @property
+    def reached_goal(self) -> bool:
+        """Held the grasp and ended within :func:`goal_targets` of the goal."""
+        angle, contact = goal_targets(self.closed_loop)
+        return bool(self.grasp_lost_at is None and np.degrees(self.error_angle) <= angle
+                    and self.error_contact <= contact)
 
     @property
     def realtime_rate(self) -> float:
@@ -505,9 +528,12 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
     def check(X_GO_meas, phi) -> dict:
         # A measured pose against the goal, and against the true pose (the estimate's drift).
         angle, contact = goal_error(X_GO_meas, phi)
-        X_GO_true, _ = X_GO_now()
+        X_GO_true, phi_true = X_GO_now()
+        true_angle, true_contact = goal_error(X_GO_true, phi_true)
         R_meas = X_GO_meas.rotation().matrix()
-        return {"t_s": context.get_time(), "measured_angle_deg": float(np.degrees(angle)),
+        return {"t_s": context.get_time(), "angle_deg": float(np.degrees(true_angle)),
+                "contact_m": float(true_contact),
+                "measured_angle_deg": float(np.degrees(angle)),
                 "measured_tilt_deg": float(np.degrees(tilt_angle(R_meas, R_GO_goal))),
                 "measured_contact_m": contact,
                 "measurement_error_deg": float(np.degrees(rotation_angle(
@@ -565,10 +591,11 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
             X_LO_meas, _ = _resting_on_pad(surface, RigidTransform(_Rz(-commands[2]))
                                            @ X_GO_meas)
             try:
+                ratio = cl.correction_tolerance_ratio
                 plan, traj = plan_and_map(
                     X_LO_meas, commands, min(x.position_tolerance,
-                                             0.25 * cl.position_tolerance),
-                    np.radians(min(x.angle_tolerance_deg, 0.25 * cl.angle_tolerance_deg)),
+                                             ratio * cl.position_tolerance),
+                    np.radians(min(x.angle_tolerance_deg, ratio * cl.angle_tolerance_deg)),
                     free_turn=x.free_turn or (cl.free_turn and centred),
                     # Where the last motion left the upper contact farther out than the plans
                     # keep it (its execution was off), the correction may start from there:

@@ -52,6 +52,7 @@ KINDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "png": ("a PNG image", (".png",)),
     "html": ("an HTML page", (".html", ".htm")),
     "npz": ("a numpy .npz archive", (".npz",)),
+    "table": ("a table (CSV or Parquet)", (".csv", ".parquet")),
     "mesh": ("a mesh", MESH_SUFFIXES),
 }
 

@@ -11,6 +11,8 @@
 - :func:`plot_execution`: a plan executed by the gripper, planned against achieved: the lower
   contact's path on the lower pad, the joints, and the pose's distance from the plan:
   ``dxgrip execute --plot``.
+- :func:`plot_sweep`: a sweep's final errors against its reconstruction errors, and open
+  against closed loop: ``dxgrip sweep --plot``.
 
 Every function returns the :class:`matplotlib.figure.Figure` and writes it to ``path_png``
 unless that is None.  Lengths are in metres unless an axis label says otherwise.
@@ -423,5 +425,76 @@ def plot_execution(result, path_png=None, *, goal_contact=None, pad_radius: floa
     ax.set_title(f"off the plan; at the end {np.degrees(result.error_angle):.2f} deg, "
                  f"{1e3 * result.error_contact:.2f} mm from the goal")
     ax.legend(fontsize="small")
+    fig.tight_layout()
+    return _save(fig, path_png)
+
+
+#: A sweep's loops, each its colour and marker.
+_LOOP_STYLE = {"off": ("tab:red", "o", "open loop"), "mocap": ("tab:blue", "s", "closed: mocap"),
+               "estimate": ("tab:green", "^", "closed: estimate")}
+
+
+def plot_sweep(rows, path_png=None):
+    """A sweep's table (:func:`drake_dxgrip.sweep.run_sweep`): the final angle error against
+    the reconstruction's rms radial error (relative to the object's mean radius), each loop its
+    colour, a closed-loop cell's error after its first plan (what open loop would have left)
+    hollow and joined to its final error; and the final angle and contact errors of each loop,
+    cell by cell.  Failed cells are not drawn; they are counted in the titles.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The table's rows (drake_dxgrip.sweep.COLUMNS).
+    path_png : str or Path, optional
+        Where to write the PNG (not written if None).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.figure import Figure
+
+    from drake_dxgrip.execution import goal_targets
+
+    done = [r for r in rows if r["angle_error_deg"] is not None]
+    failed = len(rows) - len(done)
+    fig = Figure(figsize=(17, 4.8))
+    ax = fig.add_subplot(1, 3, 1)
+    for loop, (colour, marker, label) in _LOOP_STYLE.items():
+        mine = [r for r in done if r["closed_loop"] == loop and r["recon_rms_rel"] is not None]
+        if not mine:
+            continue
+        x = np.array([100.0 * r["recon_rms_rel"] for r in mine])
+        final = np.array([r["angle_error_deg"] for r in mine])
+        ax.scatter(x, final, color=colour, marker=marker, label=label, zorder=3)
+        if loop != "off":
+            first = np.array([r["first_angle_error_deg"] for r in mine], float)
+            ax.scatter(x, first, facecolors="none", edgecolors=colour, marker=marker,
+                       label=f"{label}: after the first plan", zorder=3)
+            for xi, a, b in zip(x, first, final):
+                ax.plot([xi, xi], [a, b], ":", color=colour, lw=1)
+    ax.set_yscale("log")
+    ax.set_xlabel("reconstruction rms radial error (% of the mean radius)")
+    ax.set_ylabel("final angle error (deg)")
+    ax.set_title(f"final error against reconstruction error ({len(done)} cells"
+                 + (f", {failed} failed" if failed else "") + ")")
+    ax.legend(fontsize="small")
+    loops = [loop for loop in _LOOP_STYLE if any(r["closed_loop"] == loop for r in done)]
+    for panel, (key, scale, label) in enumerate((("angle_error_deg", 1.0, "angle (deg)"),
+                                                 ("contact_error_m", 1e3, "contact (mm)"))):
+        ax = fig.add_subplot(1, 3, 2 + panel)
+        for k, loop in enumerate(loops):
+            colour, marker, _ = _LOOP_STYLE[loop]
+            values = [scale * r[key] for r in done if r["closed_loop"] == loop]
+            jitter = np.linspace(-0.2, 0.2, len(values)) if len(values) > 1 else np.zeros(1)
+            ax.scatter(k + jitter, values, color=colour, marker=marker, zorder=3)
+            ax.plot([k - 0.3, k + 0.3], [np.median(values)] * 2, "-", color=colour, lw=2)
+            target = scale * goal_targets(loop)[panel]
+            ax.plot([k - 0.4, k + 0.4], [target, target], "k--", lw=1)
+        ax.set_xticks(range(len(loops)), [_LOOP_STYLE[loop][2] for loop in loops])
+        ax.set_xlim(-0.6, len(loops) - 0.4)
+        ax.set_yscale("log")
+        ax.set_ylabel(f"final {label}")
+        ax.set_title(f"final {label.split()[0]} error by loop (bar: median, dashed: target)")
     fig.tight_layout()
     return _save(fig, path_png)

@@ -44,13 +44,16 @@ def test_scenarios_lists_every_named_scenario_with_a_description(dxgrip):
     rc, out, err = dxgrip("scenarios", "--json")
     assert rc == 0, err
     listed = {s["name"]: s for s in json.loads(out)}
-    planning, station = named_scenarios(), named_station_scenarios()
-    assert set(listed) == set(planning) | set(station)
+    from drake_dxgrip.sweep import named_sweeps
+
+    planning, station, sweeps = named_scenarios(), named_station_scenarios(), named_sweeps()
+    assert set(listed) == set(planning) | set(station) | set(sweeps)
     for name, s in listed.items():
         # One line: the first sentence of the YAML comment right above the entry.
         assert s["description"], f"{name} has no description in {s['file']}"
         assert "\n" not in s["description"] and len(s["description"]) <= 100, s
         assert s["commands"] == (["plan"] if name in planning else
+                                 ["sweep"] if name in sweeps else
                                  ["explore"] if name.startswith("explore") else
                                  ["execute"] if name.startswith("execute") else ["simulate"])
     rc, text, _ = dxgrip("scenarios")
@@ -60,6 +63,7 @@ def test_scenarios_lists_every_named_scenario_with_a_description(dxgrip):
         assert f"{name} [{s['commands'][0]}]" in flat
         assert " ".join(s["description"].split()) in flat
     assert "dxgrip plan --scenario NAME" in flat and "dxgrip explore --scenario NAME" in flat
+    assert "dxgrip sweep NAME" in flat
 
 
 def test_a_description_is_the_first_sentence_of_the_comment_right_above(tmp_path):

@@ -55,6 +55,7 @@ LAYERS = {
     "drake_dxgrip.visualization": 6,
     "drake_dxgrip.execution": 6,
     "drake_dxgrip.pipeline": 6,
+    "drake_dxgrip.sweep": 6,
     "drake_dxgrip.non_grasping": 6,
     "drake_dxgrip.cli": 7,
     "drake_dxgrip.console": 7,

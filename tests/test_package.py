@@ -49,3 +49,20 @@ def test_the_version_has_one_source_pyproject(monkeypatch):
     from_source = Path(drake_dxgrip.__file__).resolve().parents[1] == ROOT
     monkeypatch.setattr(importlib.metadata, "version", not_installed)
     assert drake_dxgrip._version() == (version if from_source else "0+unknown")
+
+
+def test_no_code_reads_a_rotation_column_as_a_view():
+    """drake 1.51's RotationMatrix.col(j) and .row(i) return numpy views with no owner
+    (OWNDATA and base both unset; RobotLocomotion/drake#24733 made them copies later): read
+    from a temporary (``X.rotation().col(2)``) it points at freed memory, and what it holds
+    changes as the memory is reused.  The shape reconstructor read its pad normals so, and
+    its samples changed from run to run.  Columns are read as ``R.matrix()[:, j]`` (a copy)."""
+    pattern = re.compile(r"\.(col|row)\(\d\)")
+    offenders = [f"{path.relative_to(ROOT)}:{k + 1}"
+                 for folder in ("drake_dxgrip", "planners", "tests", "notebooks", "benchmarks")
+                 for path in sorted((ROOT / folder).rglob("*"))
+                 if path.suffix in (".py", ".ipynb") and path.name != "test_package.py"
+                 for k, line in enumerate(path.read_text(encoding="utf-8").splitlines())
+                 if pattern.search(line)]
+    assert not offenders, f"R.col(j) / R.row(i) (a view of freed memory): {offenders}"
+

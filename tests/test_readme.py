@@ -29,5 +29,17 @@ def test_the_readmes_scenario_table_lists_every_named_scenario(dxgrip):
     rc, out, err = dxgrip("scenarios", "--json")
     assert rc == 0, err
     named = {s["name"]: s["commands"][0] for s in json.loads(out)}
-    table = dict(re.findall(r"^\| `(\w+)` \| (plan|simulate|explore|execute) \|", README, re.M))
+    table = dict(re.findall(r"^\| `(\w+)` \| (plan|simulate|explore|execute|sweep) \|",
+                            README, re.M))
     assert table == named
+
+
+def test_the_readmes_sweep_file_loads_into_its_cells(tmp_path):
+    from drake_dxgrip.sweep import load_sweep
+
+    section = README.split("### Sweeps:", 1)[1]
+    path = tmp_path / "sweep.yaml"
+    path.write_text(re.search(r"```yaml\n(.*?)```", section, re.S).group(1))
+    spec, cells = load_sweep(path)
+    assert len(cells) == 2 * 3 * 5 * 2  # grid x random draws x seeds
+    assert {c.closed_loop for c in cells} == {"off", "mocap"} and spec.description

@@ -216,7 +216,7 @@ def test_the_cone_pivots_over_its_apex_and_rim_as_the_rolling_kinematics_predict
     run = Run(scenario)
 
     def tilt():  # angle (rad) between the upper pad's normal (world +z) and O's axis
-        z_O = run.pose("object").rotation().col(2)
+        z_O = run.pose("object").rotation().matrix()[:, 2]
         return float(np.arccos(np.clip(z_O[2], -1.0, 1.0)))
 
     run.advance(1.0)

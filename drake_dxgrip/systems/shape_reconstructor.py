@@ -69,7 +69,7 @@ def deepest_contact_point(surface, n_W, line_tolerance: float | None = None,
                         dtype=float).reshape(-1, 3)
     heights = vertices @ n
     depth = float(heights.min())
-    c = np.asarray(surface.centroid(), float).ravel()
+    c = np.array(surface.centroid(), dtype=float).ravel()
     point = c + n * (depth - c @ n)
     if line_tolerance is None:
         return point
@@ -413,7 +413,7 @@ class ShapeReconstructor(LeafSystem):
                     F = float(port.Eval(context)[0]) if port.HasValue(context) else 0.0
                     delta = self.indentation(max(F, 0.0), R_eff)
                     n_W = self._plant.EvalBodyPoseInWorld(
-                        self._scratch, self._pads[k]).rotation().col(2)
+                        self._scratch, self._pads[k]).rotation().matrix()[:, 2]
                     points[k] = points[k] - delta * n_W
             return points, extra, force
         results = self._contact_port.Eval(context)
@@ -425,8 +425,8 @@ class ShapeReconstructor(LeafSystem):
             for k, ids in enumerate(self._pad_geometries):
                 if surface.id_M() in ids or surface.id_N() in ids:
                     n_W = self._plant.EvalBodyPoseInWorld(
-                        self._scratch, self._pads[k]).rotation().col(2)
-                    c = np.asarray(surface.centroid(), float).ravel()
+                        self._scratch, self._pads[k]).rotation().matrix()[:, 2]
+                    c = np.array(surface.centroid(), dtype=float).ravel()
                     depth = x[_DEPTH.start + k]
                     if full or not np.isfinite(depth):
                         points[k], extra[k] = deepest_contact_point(
@@ -442,7 +442,7 @@ class ShapeReconstructor(LeafSystem):
                     points[k] = np.array(info.contact_point())
                     forces[k] = forces[k] + info.contact_force()
         X_WPl = self._plant.EvalBodyPoseInWorld(self._scratch, self._pads[1])
-        force = abs(float(forces[1] @ X_WPl.rotation().col(2)))
+        force = abs(float(forces[1] @ X_WPl.rotation().matrix()[:, 2]))
         return points, extra, force
 
     @property
@@ -510,7 +510,7 @@ class ShapeReconstructor(LeafSystem):
             p_WPo = self._plant.EvalBodyPoseInWorld(self._scratch, pad).translation()
             velocities.append(V_WP.translational() + cross3(V_WP.rotational(), c - p_WPo))
         X_WPl = self._plant.EvalBodyPoseInWorld(self._scratch, self._pads[1])
-        n_W = X_WPl.rotation().col(2)
+        n_W = X_WPl.rotation().matrix()[:, 2]
         w_lower = self._plant.EvalBodySpatialVelocityInWorld(self._scratch,
                                                              self._pads[1]).rotational()
         w = solve_angular_velocity(points[0], points[1], velocities[0], velocities[1], n_W,
