@@ -166,6 +166,12 @@ CLOSED_LOOP_ANGLE_DEG = 1.0
 CLOSED_LOOP_CONTACT_M = 0.001
 
 
+#: The closed loop's corrections are planned to this fraction of its tolerances.  (Measured:
+#: 0.6 instead gave the same plans on a random goal of bench_execute.py: the direct planner
+#: ends well inside either, so the corrections' length is not set by it.)
+CORRECTION_TOLERANCE_RATIO = 0.25
+
+
 def goal_targets(closed_loop: str) -> tuple[float, float]:
     """(degrees, metres) an execution with ``closed_loop`` mode must end within."""
     if closed_loop == "off":
@@ -591,7 +597,7 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
             X_LO_meas, _ = _resting_on_pad(surface, RigidTransform(_Rz(-commands[2]))
                                            @ X_GO_meas)
             try:
-                ratio = cl.correction_tolerance_ratio
+                ratio = CORRECTION_TOLERANCE_RATIO
                 plan, traj = plan_and_map(
                     X_LO_meas, commands, min(x.position_tolerance,
                                              ratio * cl.position_tolerance),

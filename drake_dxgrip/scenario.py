@@ -148,13 +148,10 @@ class ClosedLoopSpec:
     angle_noise_deg: float = 0.2
     contacts: str = "tactile"
     seed: int = 0
-    # Replan while the measured pose is farther than these from the goal (m, degrees).
+    # Replan while the measured pose is farther than these from the goal (m, degrees).  The
+    # corrections are planned to a quarter of them.
     position_tolerance: float = 0.0005
     angle_tolerance_deg: float = 0.5
-    # The corrections are planned to this fraction of those tolerances (0 < ratio <= 1): a
-    # tighter plan ends nearer the goal as planned but rolls farther, and each centimetre
-    # and each radian of the upper pad's spin relative to the object costs execution error.
-    correction_tolerance_ratio: float = 0.25
     max_replans: int = 6
     # Plan the corrections with the turn about the pad normal left free (the lower pad's final
     # turn takes it; execution.free_turn), where the goal contact is at the pad's centre.
@@ -463,10 +460,6 @@ def validate_station_scenario(s: StationScenario) -> None:
         if not (np.isfinite(value) and value > 0):
             raise ScenarioError(f"scenario field 'execution.closed_loop.{key}' must be a "
                                 f"positive number, got {value}")
-    if not (isinstance(cl.correction_tolerance_ratio, (int, float))
-            and 0.0 < cl.correction_tolerance_ratio <= 1.0):
-        raise ScenarioError(f"scenario field 'execution.closed_loop.correction_tolerance_ratio' "
-                            f"must be in (0, 1], got {cl.correction_tolerance_ratio!r}")
     if not (isinstance(cl.max_replans, int) and cl.max_replans >= 0):
         raise ScenarioError(f"scenario field 'execution.closed_loop.max_replans' must be a "
                             f"whole number >= 0, got {cl.max_replans!r}")

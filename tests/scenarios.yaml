@@ -94,7 +94,7 @@ OneOfEverything:
               objective: feasible, optimisation_time_limit: 5.0, optimisation_steps: 30}
     closed_loop: {mode: mocap, position_noise: 0.0003, angle_noise_deg: 0.3, seed: 4,
                   contacts: exact,
-                  position_tolerance: 0.0007, angle_tolerance_deg: 0.7, correction_tolerance_ratio: 0.5, max_replans: 3,
+                  position_tolerance: 0.0007, angle_tolerance_deg: 0.7, max_replans: 3,
                   free_turn: false}
 
 # Every field of the conveyor (paper mode C: a run of another kind, which OneOfEverything's

@@ -279,9 +279,7 @@ def test_closed_loop_settings_are_checked():
             ("{position_noise: -0.001}", "closed_loop.position_noise' must be a number >= 0"),
             ("{angle_tolerance_deg: 0}", "closed_loop.angle_tolerance_deg' must be a positive"),
             ("{max_replans: 1.5}", "closed_loop.max_replans. must be an integer"),
-            ("{max_replans: -1}", "closed_loop.max_replans. must be a whole number"),
-            ("{correction_tolerance_ratio: 1.5}", "correction_tolerance_ratio' must be in"),
-            ("{correction_tolerance_ratio: 0}", r"correction_tolerance_ratio' must be in \(0")):
+            ("{max_replans: -1}", "closed_loop.max_replans. must be a whole number")):
         with pytest.raises(ScenarioError, match=match):
             load_named_station_scenario("execute", f"execution: {{closed_loop: {text}}}")
     with pytest.raises(ScenarioError, match="planned_object_scale' must be a positive"):

@@ -52,6 +52,7 @@ Functions (no Condon–Shortley phase)
 
 from __future__ import annotations
 
+import functools
 import numbers
 
 import numpy as np
@@ -180,6 +181,152 @@ def _as_points(p) -> np.ndarray:
     return p.astype(float, copy=False)
 
 
+@functools.cache
+def _recursion_tables(degree: int):
+    """The recursion's constant coefficients for ``degree`` (computed once per degree).
+
+    Returns ``(k, levels)``: ``k`` (degree + 2,) the orthonormal factors, and per level
+    ``l = 1 .. degree - 1`` the tuple ``(a, b, c, a_list, b_list, b2_list)``: the vertical
+    coefficients ``a`` (2l+1, 1) and ``b`` (2l-1, 1) as read-only arrays, the sectoral ``c``
+    (float), and ``a``, ``b`` and ``2 b`` as lists of floats for the one-point kernel.
+    """
+    k = np.sqrt((2.0 * np.arange(degree + 2) + 1.0) / (4.0 * np.pi))
+    k.setflags(write=False)
+    levels = []
+    for l in range(1, degree):  # noqa: E741
+        m = np.arange(-l, l + 1)
+        denom = np.sqrt((l + m + 1.0) * (l - m + 1.0))
+        a = ((2 * l + 1) / denom * (k[l + 1] / k[l]))[:, None]  # (2l+1, 1)
+        mi = m[1:-1]
+        b = (np.sqrt((l + mi) * (l - mi)) / denom[1:-1] * (k[l + 1] / k[l - 1]))[:, None]
+        c = float(np.sqrt((2 * l + 1) / (2 * l + 2)) * (k[l + 1] / k[l]))
+        a.setflags(write=False)
+        b.setflags(write=False)
+        levels.append((a, b, c, a[:, 0].tolist(), b[:, 0].tolist(), (2.0 * b[:, 0]).tolist()))
+    return k, tuple(levels)
+
+
+def _point_solid_jets(degree: int, x: float, y: float, z: float, derivatives: int):
+    """:func:`_solid_jets` at one point, on Python floats, bit for bit.
+
+    The same recursion, element by element in the kernel's order of operations (the result
+    is the kernel's to the last bit: the elementwise operations are the same IEEE operations),
+    for one point, where numpy's per-call overhead on tiny arrays costs ten times the
+    arithmetic.  The Hessian is carried in full (its two triangles differ by rounding in the
+    kernel, and so they do here).
+
+    Returns
+    -------
+    val : list of n_coef floats
+    grad : tuple of 3 lists ``(d/dx, d/dy, d/dz)``, or None if ``derivatives < 1``
+    hess : tuple of 9 lists ``(xx, xy, xz, yx, yy, yz, zx, zy, zz)``, or None if
+        ``derivatives < 2``
+    """
+    k, levels = _recursion_tables(degree)
+    n_coef = (degree + 1) ** 2
+    r2 = x * x + y * y + z * z
+    g1 = derivatives >= 1
+    g2 = derivatives >= 2
+    V = [0.0] * n_coef
+    V[0] = float(k[0])
+    if g1:
+        GX, GY, GZ = [0.0] * n_coef, [0.0] * n_coef, [0.0] * n_coef
+    if g2:
+        HXX, HXY, HXZ = [0.0] * n_coef, [0.0] * n_coef, [0.0] * n_coef
+        HYX, HYY, HYZ = [0.0] * n_coef, [0.0] * n_coef, [0.0] * n_coef
+        HZX, HZY, HZZ = [0.0] * n_coef, [0.0] * n_coef, [0.0] * n_coef
+    if degree >= 1:
+        k1 = float(k[1])
+        V[1], V[2], V[3] = k1 * y, k1 * z, k1 * x
+        if g1:  # k1 * eye(3)[[1, 2, 0]]
+            GX[1], GY[1], GZ[1] = k1 * 0.0, k1 * 1.0, k1 * 0.0
+            GX[2], GY[2], GZ[2] = k1 * 0.0, k1 * 0.0, k1 * 1.0
+            GX[3], GY[3], GZ[3] = k1 * 1.0, k1 * 0.0, k1 * 0.0
+    for l, (_, _, c, a_l, b_l, b2_l) in enumerate(levels, start=1):  # noqa: E741
+        u0, s0, t0, t1 = (l - 1) ** 2, l * l, (l + 1) ** 2, (l + 2) ** 2
+        last = 2 * l
+        # Vertical recurrence: position j of level l (m = j - l) to t0 + 1 + j; the r^2 terms
+        # (from level l - 1, position j - 1) for 0 < j < 2l.
+        for j in range(last + 1):
+            a = a_l[j]
+            az = a * z
+            s, q = s0 + j, t0 + 1 + j
+            vl = V[s]
+            interior = 0 < j < last
+            if interior:
+                b2 = b2_l[j - 1]
+                p = u0 + j - 1
+                br2 = b_l[j - 1] * r2
+                vp = V[p]
+                V[q] = az * vl - br2 * vp
+            else:
+                V[q] = az * vl
+            if g1:
+                glx, gly, glz = GX[s], GY[s], GZ[s]
+                gx, gy, gz = az * glx, az * gly, az * glz + a * vl
+                if interior:
+                    gpx, gpy, gpz = GX[p], GY[p], GZ[p]
+                    tv = b2 * vp
+                    gx = (gx - br2 * gpx) - tv * x
+                    gy = (gy - br2 * gpy) - tv * y
+                    gz = (gz - br2 * gpz) - tv * z
+                GX[q], GY[q], GZ[q] = gx, gy, gz
+            if g2:
+                agx, agy, agz = a * glx, a * gly, a * glz
+                hxx = az * HXX[s]
+                hxy = az * HXY[s]
+                hxz = az * HXZ[s] + agx
+                hyx = az * HYX[s]
+                hyy = az * HYY[s]
+                hyz = az * HYZ[s] + agy
+                hzx = az * HZX[s] + agx
+                hzy = az * HZY[s] + agy
+                hzz = (az * HZZ[s] + agz) + agz
+                if interior:
+                    # outer[i, j] = o_i p_j, subtracted, then its transpose.
+                    ox, oy, oz = b2 * gpx, b2 * gpy, b2 * gpz
+                    hxx = (((hxx - br2 * HXX[p]) - ox * x) - ox * x) - tv
+                    hxy = ((hxy - br2 * HXY[p]) - ox * y) - oy * x
+                    hxz = ((hxz - br2 * HXZ[p]) - ox * z) - oz * x
+                    hyx = ((hyx - br2 * HYX[p]) - oy * x) - ox * y
+                    hyy = (((hyy - br2 * HYY[p]) - oy * y) - oy * y) - tv
+                    hyz = ((hyz - br2 * HYZ[p]) - oy * z) - oz * y
+                    hzx = ((hzx - br2 * HZX[p]) - oz * x) - ox * z
+                    hzy = ((hzy - br2 * HZY[p]) - oz * y) - oy * z
+                    hzz = (((hzz - br2 * HZZ[p]) - oz * z) - oz * z) - tv
+                HXX[q], HXY[q], HXZ[q] = hxx, hxy, hxz
+                HYX[q], HYY[q], HYZ[q] = hyx, hyy, hyz
+                HZX[q], HZY[q], HZZ[q] = hzx, hzy, hzz
+        # Sectoral terms: (m = l, m = -l) of level l to (m = l + 1, m = -(l + 1)), with
+        # J = (C_ll, C_l,-l) and R = (-C_l,-l, C_ll).
+        jp, jm = t0 - 1, s0
+        for src, rsgn, rsrc, dst in ((jp, -1.0, jm, t1 - 1), (jm, 1.0, jp, t0)):
+            vj, vr = V[src], V[rsrc] * rsgn
+            V[dst] = c * (x * vj + y * vr)
+            if g1:
+                gjx, gjy, gjz = GX[src], GY[src], GZ[src]
+                grx, gry, grz = GX[rsrc] * rsgn, GY[rsrc] * rsgn, GZ[rsrc] * rsgn
+                GX[dst] = c * (x * gjx + y * grx) + c * vj
+                GY[dst] = c * (x * gjy + y * gry) + c * vr
+                GZ[dst] = c * (x * gjz + y * grz)
+            if g2:
+                # Rows then columns 0 (c J') and 1 (c R') added, in that order.
+                qjx, qjy, qjz = c * gjx, c * gjy, c * gjz
+                qrx, qry, qrz = c * grx, c * gry, c * grz
+                HXX[dst] = (c * (x * HXX[src] + y * (HXX[rsrc] * rsgn)) + qjx) + qjx
+                HXY[dst] = (c * (x * HXY[src] + y * (HXY[rsrc] * rsgn)) + qjy) + qrx
+                HXZ[dst] = c * (x * HXZ[src] + y * (HXZ[rsrc] * rsgn)) + qjz
+                HYX[dst] = (c * (x * HYX[src] + y * (HYX[rsrc] * rsgn)) + qjy) + qrx
+                HYY[dst] = (c * (x * HYY[src] + y * (HYY[rsrc] * rsgn)) + qry) + qry
+                HYZ[dst] = c * (x * HYZ[src] + y * (HYZ[rsrc] * rsgn)) + qrz
+                HZX[dst] = c * (x * HZX[src] + y * (HZX[rsrc] * rsgn)) + qjz
+                HZY[dst] = c * (x * HZY[src] + y * (HZY[rsrc] * rsgn)) + qrz
+                HZZ[dst] = c * (x * HZZ[src] + y * (HZZ[rsrc] * rsgn))
+    grad = (GX, GY, GZ) if g1 else None
+    hess = (HXX, HXY, HXZ, HYX, HYY, HYZ, HZX, HZY, HZZ) if g2 else None
+    return V, grad, hess
+
+
 def _solid_jets(degree: int, pts: np.ndarray, derivatives: int):
     """Recursion kernel in points-last layout (contiguous inner loops over points).
 
@@ -200,6 +347,12 @@ def _solid_jets(degree: int, pts: np.ndarray, derivatives: int):
     """
     n = pts.shape[0]
     n_coef = (degree + 1) ** 2
+    if n == 1:  # one point: the same numbers from the float kernel, in the same layout
+        v, g, h = _point_solid_jets(degree, *pts[0].tolist(), derivatives)
+        val = np.array(v).reshape(n_coef, 1)
+        grad = None if g is None else np.array(g).T.copy().reshape(n_coef, 3, 1)
+        hess = None if h is None else np.array(h).T.copy().reshape(n_coef, 3, 3, 1)
+        return val, grad, hess
     pt = np.ascontiguousarray(pts.T)  # (3, n)
     x, y, z = pt
     r2 = x * x + y * y + z * z
@@ -209,8 +362,9 @@ def _solid_jets(degree: int, pts: np.ndarray, derivatives: int):
     hess = np.empty((n_coef, 3, 3, n)) if derivatives >= 2 else None
 
     # Orthonormal factor of level l: S_lm = k_l C_lm with C_lm Racah-normalised. The factors are
-    # folded into the recursion coefficients, so the recursion produces S_lm directly.
-    k = np.sqrt((2.0 * np.arange(degree + 2) + 1.0) / (4.0 * np.pi))
+    # folded into the recursion coefficients (computed once per degree), so the recursion
+    # produces S_lm directly.
+    k, levels = _recursion_tables(degree)
 
     # Levels 0 and 1: C_00 = 1; (C_1,-1, C_10, C_11) = (y, z, x).
     val[0] = k[0]
@@ -232,12 +386,8 @@ def _solid_jets(degree: int, pts: np.ndarray, derivatives: int):
         v_l, v_p = val[s0:t0], val[u0:s0]  # levels l and l - 1
 
         # Vertical recurrence, |m| <= l (positions 1 .. 2l+1 of level l + 1); the r^2 term
-        # only for |m| <= l - 1 (positions 2 .. 2l).
-        m = np.arange(-l, l + 1)
-        denom = np.sqrt((l + m + 1.0) * (l - m + 1.0))
-        a = ((2 * l + 1) / denom * (k[l + 1] / k[l]))[:, None]  # (2l+1, 1)
-        mi = m[1:-1]
-        b = (np.sqrt((l + mi) * (l - mi)) / denom[1:-1] * (k[l + 1] / k[l - 1]))[:, None]
+        # only for |m| <= l - 1 (positions 2 .. 2l).  a (2l+1, 1), b (2l-1, 1).
+        a, b, c = levels[l - 1][:3]
         az = a * z  # (2l+1, n)
         br2 = b * r2  # (2l-1, n)
 
@@ -270,7 +420,6 @@ def _solid_jets(degree: int, pts: np.ndarray, derivatives: int):
 
         # Sectoral terms: with J = (C_ll, C_l,-l) and R = (-C_l,-l, C_ll),
         # (C_l+1,l+1, C_l+1,-(l+1)) = c (x J + y R).
-        c = np.sqrt((2 * l + 1) / (2 * l + 2)) * (k[l + 1] / k[l])
         src = [t0 - 1, s0]  # (m = l, m = -l) of level l
         dst = [t1 - 1, t0]  # (m = l + 1, m = -(l + 1)) of level l + 1
         vj = val[src]
@@ -474,6 +623,7 @@ class RadialHarmonicFunction:
         c = np.array(c, dtype=float)
         c.setflags(write=False)
         self._coefficients = c
+        self._coefficient_row = c.reshape(1, -1)  # as np.tensordot shapes it
         self._degree = degree
 
     @property
@@ -526,8 +676,20 @@ class RadialHarmonicFunction:
         derivatives = _check_derivatives(derivatives)
         p = _as_points(p)
         batch = p.shape[:-1]
-        val, grad, hess = _solid_jets(self._degree, p.reshape(-1, 3), derivatives)
         c = self._coefficients
+        if p.size == 3:
+            # One point: the float kernel, and the products tensordot would form below
+            # (dot of c as one row with the (n_coef, 3) and (n_coef, 9) blocks), without
+            # its overhead.
+            v, g, h = _point_solid_jets(self._degree, *p.ravel().tolist(), derivatives)
+            out = [(c @ np.array(v).reshape(-1, 1)).reshape(batch)]
+            if derivatives >= 1:
+                out.append(np.dot(self._coefficient_row, np.array(g).T.copy()).reshape(*batch, 3))
+            if derivatives >= 2:
+                out.append(np.dot(self._coefficient_row, np.array(h).T.copy())
+                           .reshape(*batch, 3, 3))
+            return out[0] if derivatives == 0 else tuple(out)
+        val, grad, hess = _solid_jets(self._degree, p.reshape(-1, 3), derivatives)
         # Contract over the coefficient axis (first in the kernel's points-last layout).
         out = [(c @ val).reshape(batch)]
         if derivatives >= 1:

@@ -353,17 +353,23 @@ class Surface:
         verts = self._support_mesh_vertices()
         start = self.locate(verts[np.argmax(verts @ w)])
         k = start.chart
+        last = {}  # trust-exact asks for the value, gradient and Hessian at one x in 3 calls
 
         def cost(x):
-            geo = self.local_geometry(k, x[0], x[1])
-            value = -geo.p @ w
-            grad = -np.array([geo.f_u @ w, geo.f_v @ w])
-            hess = -np.array([[geo.f_uu @ w, geo.f_uv @ w], [geo.f_uv @ w, geo.f_vv @ w]])
-            return value, grad, hess
+            key = x.tobytes()
+            if key not in last:
+                geo = self.local_geometry(k, x[0], x[1])
+                last.clear()
+                last[key] = (
+                    -geo.p @ w,
+                    -np.array([geo.f_u @ w, geo.f_v @ w]),
+                    -np.array([[geo.f_uu @ w, geo.f_uv @ w], [geo.f_uv @ w, geo.f_vv @ w]]),
+                )
+            return last[key]
 
-        res = minimize(
-            lambda x: cost(x)[0], start.u, jac=lambda x: cost(x)[1], hess=lambda x: cost(x)[2],
-            method="trust-exact", options={"gtol": 1e-13},
+        res = minimize(  # copies: scipy gets fresh arrays at every call
+            lambda x: cost(x)[0], start.u, jac=lambda x: cost(x)[1].copy(),
+            hess=lambda x: cost(x)[2].copy(), method="trust-exact", options={"gtol": 1e-13},
         )
         return self.point(k, res.x[0], res.x[1])
 
@@ -556,6 +562,30 @@ class SphericalHarmonicSurface(Surface):
 
     def radial(self, d, derivatives: int = 2):
         return self.function.evaluate(d, derivatives=derivatives)
+
+    def radial_jet(self, D, xp=np):
+        # One point (floats with xp = math, numpy scalars with xp = numpy): the generic
+        # method's operations on the same arrays (so the same numbers, to the last bit),
+        # without jets.stack's broadcasting, which costs more than the arithmetic there.
+        scalar = xp is math
+        if not scalar and any(isinstance(c, np.ndarray) and c.ndim for t in D for c in t):
+            return super().radial_jet(D, xp)
+        if scalar:
+            d, d_u, d_v, d_uu, d_uv = (np.array([t], dtype=float) for t in D)
+        else:
+            d, d_u, d_v, d_uu, d_uv = (np.array(t, dtype=float) for t in D)
+        rho, g, H = self.function.evaluate(d, derivatives=2)
+        Hd_u = np.einsum("...ij,...j->...i", H, d_u)
+        Hd_v = np.einsum("...ij,...j->...i", H, d_v)
+        out = (
+            rho,
+            dot(g, d_u),
+            dot(g, d_v),
+            dot(Hd_u, d_u) + dot(g, d_uu),
+            dot(Hd_u, d_v) + dot(g, d_uv),
+            dot(Hd_v, d_v) - dot(g, d),
+        )
+        return tuple(float(x[0]) for x in out) if scalar else out
 
     @property
     def bounding_radius(self) -> float:
