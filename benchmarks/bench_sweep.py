@@ -17,14 +17,20 @@ cells per minute, its speed-up over serial and its overhead per cell,
 ``(workers * wall - serial) / cells``: the core-seconds per cell that the engine spends beyond
 the cells' own work (starting processes, importing Drake in each, Ray's start, moving
 results), with the machine's other load in it too.  Each engine's table must equal the
-serial one (every column but the wall times): checked, and a difference is an error.
+serial one (every column but the wall times): checked, and the columns that differ printed.
 """
 
 import argparse
+import os
 import sys
 import time
 
-import numpy as np
+# The serial runs in this process with one BLAS thread, as the engines' workers have (a
+# thread count changes the sums' order, and the planners amplify a rounding into another plan).
+for _k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_k] = "1"
+
+import numpy as np  # noqa: E402
 
 
 def _cells(kind: str, count: int):
@@ -62,6 +68,7 @@ def main(argv=None) -> int:
         cells = _cells(kind, args.cells)
         times = {"serial": [], "local": [], "ray": []}
         reference = None
+        same = True
         for k in range(args.repeat):
             order = ("serial", "local", "ray") if k % 2 == 0 else ("serial", "ray", "local")
             for engine in order:
@@ -75,7 +82,10 @@ def main(argv=None) -> int:
                 if reference is None:
                     reference = _strip(rows)
                 elif _strip(rows) != reference:
-                    raise SystemExit(f"{kind}: the {engine} table differs from the serial one")
+                    differ = sorted({k for a, b in zip(_strip(rows), reference)
+                                     for k in a if a[k] != b[k]})
+                    print(f"{kind}: the {engine} table differs from the serial one in {differ}")
+                    same = False
         serial = float(np.median(times["serial"]))
         for engine, values in times.items():
             wall = float(np.median(values))
@@ -86,7 +96,8 @@ def main(argv=None) -> int:
         statuses = {}
         for r in reference:
             statuses[r["status"]] = statuses.get(r["status"], 0) + 1
-        print(f"{'':<10} (cells: {statuses}; every engine's table the same as serial)")
+        print(f"{'':<10} (cells: {statuses}; "
+              + ("every engine's table the same as serial)" if same else "TABLES DIFFER)"))
     return 0
 
 

@@ -117,6 +117,10 @@ class SweepCell:
     seed: int = 0
 
 
+#: The planner's shortening stage's time limit in a sweep's cells (s): long enough that its
+#: step limit (execution.planner.optimisation_steps) ends it, on any load (cell_scenarios).
+SWEEP_OPTIMISATION_TIME_LIMIT = 900.0
+
 #: The cell parameters that only the execution uses: cells that differ in these alone share
 #: one exploration and reconstruction.
 EXECUTION_PARAMETERS = ("goal_rpy_deg", "goal_contact", "closed_loop", "mocap_position_noise",
@@ -342,6 +346,13 @@ def cell_scenarios(cell: SweepCell):
     pads = dataclasses.replace(explore.pad_contact, friction_scale=cell.friction_scale)
     explore = dataclasses.replace(explore, exploration=e, ft_sensor=sensors, pad_contact=pads)
     x = execute.execution
+    if x.planner.optimisation_steps is not None:
+        # The shortening stage stops at its step limit or its time limit, whichever comes
+        # first; a cell's plan must be the steps', not the machine's load (a sweep fills the
+        # cores), so the time limit is made one the steps reach first.
+        x = dataclasses.replace(x, planner=dataclasses.replace(
+            x.planner, optimisation_time_limit=max(x.planner.optimisation_time_limit,
+                                                   SWEEP_OPTIMISATION_TIME_LIMIT)))
     x = dataclasses.replace(x, planned_object_scale=cell.planned_object_scale,
                             closed_loop=dataclasses.replace(
                                 x.closed_loop, seed=cell.seed,

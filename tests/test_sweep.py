@@ -3,6 +3,7 @@ errors, the table's files, and one small sweep run on both engines, which must g
 table, resumed without running again, and equal to the pipeline run directly."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -163,11 +164,9 @@ def _without_timing(rows):
 def test_a_sweep_gives_one_table_on_both_engines_and_resumes(tmp_path):
     """tests/sweeps/tiny.yaml: a sphere explored for 4 s and turned 30 deg open loop, and the
     same explored for 1 s, too little to plan on.  Local and Ray give the same table (every
-    column but the wall times, to the last bit); the cell that ran equals the pipeline run
-    here directly; the one that cannot be planned on is a failed row with the planner's
+    column but the wall times, to the last bit); the cell that ran equals `dxgrip pipeline`
+    run with its parameters; the one that cannot be planned on is a failed row with the planner's
     reason; a rerun on the same file runs nothing and changes nothing."""
-    from drake_dxgrip.pipeline import run_pipeline
-
     _, cells = load_sweep(TINY)
     local = run_sweep(cells, tmp_path / "local.csv", engine="local", workers=2)
     ray = run_sweep(cells, tmp_path / "ray.parquet", engine="ray", workers=2)
@@ -178,15 +177,22 @@ def test_a_sweep_gives_one_table_on_both_engines_and_resumes(tmp_path):
     failed, ran = by_duration[1.0], by_duration[4.0]
     assert failed["status"] == "failed" and failed["angle_error_deg"] is None
     assert failed["error"].startswith("PlanningError: the reconstruction cannot be planned on")
-    # The cell that ran is the pipeline with its parameters, run in this process.
-    cell = next(c for c in cells if c.explore_duration == 4.0)
-    direct = run_pipeline(*cell_scenarios(cell)).execution
+    # The cell that ran is `dxgrip pipeline` with its parameters, to the last bit (with one
+    # BLAS thread, as the workers have: a thread count changes the order of sums, and the
+    # planner turns one rounding into another plan).
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    done = subprocess.run([sys.executable, "-m", "drake_dxgrip.cli", "pipeline", "--object",
+                           "sphere:0.022", "--goal-rpy-deg", "0", "0", "30", "--explore-duration",
+                           "4", "--closed-loop", "off", "--json", "--quiet"],
+                          capture_output=True, text=True, timeout=600, env=env)
+    direct = json.loads(done.stdout)
     assert ran["status"] in ("reached", "missed") and ran["replans"] == 0
-    assert ran["angle_error_deg"] == pytest.approx(np.degrees(direct.error_angle), abs=1e-6)
-    assert ran["contact_error_m"] == pytest.approx(direct.error_contact, abs=1e-9)
+    assert ran["angle_error_deg"] == direct["error"]["angle_deg"]
+    assert ran["contact_error_m"] == direct["error"]["contact_m"]
+    assert ran["recon_rms_rel"] == direct["reconstruction"]["rms_radial_error_rel"]
     assert ran["first_angle_error_deg"] == ran["angle_error_deg"]  # open loop
     assert 0.0 < ran["recon_rms_rel"] < 0.1 and ran["recon_coverage"] >= 0.9
-    assert ran["status"] == ("reached" if direct.reached_goal else "missed")
+    assert ran["status"] == ("reached" if done.returncode == 0 else "missed")
     # Resumed: nothing runs, the table is the same.
     again = run_sweep(cells, tmp_path / "local.csv", engine="local")
     assert (again.ran, again.kept) == (0, 2) and again.rows == local.rows
