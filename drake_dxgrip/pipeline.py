@@ -25,7 +25,9 @@ distance against the true object) and every phase's wall time.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -196,12 +198,12 @@ def run_pipeline(explore: StationScenario, execute: StationScenario, *, progress
 def pipeline_scenarios(object_spec: str, goal_rpy_deg, goal_contact=(0.0, 0.0), *,
                        closed_loop: str | None = None, explore_duration: float | None = None):
     """The named ``explore`` and ``execute`` scenarios with ``object_spec`` and the goal."""
-    from drake_dxgrip.scenario import load_named_station_scenario, validate_station_scenario
+    from drake_dxgrip.scenario import validate_station_scenario
 
-    explore = dataclasses.replace(load_named_station_scenario("explore"), object=object_spec)
+    explore = dataclasses.replace(_named_scenario("explore"), object=object_spec)
     if explore_duration is not None:
         explore = dataclasses.replace(explore, duration=float(explore_duration))
-    execute = load_named_station_scenario("execute")
+    execute = _named_scenario("execute")
     x = dataclasses.replace(execute.execution, goal_rpy_deg=[float(v) for v in goal_rpy_deg],
                             goal_contact=[float(v) for v in goal_contact])
     if closed_loop is not None:
@@ -211,3 +213,16 @@ def pipeline_scenarios(object_spec: str, goal_rpy_deg, goal_contact=(0.0, 0.0), 
     for s in (explore, execute):
         validate_station_scenario(s)
     return explore, execute
+
+
+@functools.cache
+def _loaded_named_scenario(name: str) -> StationScenario:
+    from drake_dxgrip.scenario import load_named_station_scenario
+
+    return load_named_station_scenario(name)
+
+
+def _named_scenario(name: str) -> StationScenario:
+    # A copy of the named scenario, loaded once per process (0.14 s a load; a sweep builds two
+    # for every cell it checks and runs).
+    return copy.deepcopy(_loaded_named_scenario(name))
