@@ -177,6 +177,24 @@ def _compose_jet(D, radial) -> SurfaceJet:
     )
 
 
+def _radial_jet(radial, d, d_u, d_v, d_uu, d_uv, *, scalar: bool):
+    """rho and its chart derivatives from the radial function's value, gradient and Hessian
+    ``radial`` at the direction ``d`` and the direction's chart derivatives (Surface.radial_jet
+    and its one-point fast paths: one arithmetic, so the same numbers to the last bit)."""
+    rho, g, H = radial
+    Hd_u = np.einsum("...ij,...j->...i", H, d_u)
+    Hd_v = np.einsum("...ij,...j->...i", H, d_v)
+    out = (
+        rho,
+        dot(g, d_u),
+        dot(g, d_v),
+        dot(Hd_u, d_u) + dot(g, d_uu),
+        dot(Hd_u, d_v) + dot(g, d_uv),
+        dot(Hd_v, d_v) - dot(g, d),
+    )
+    return tuple(float(x[0]) for x in out) if scalar else out
+
+
 class Surface:
     """A smooth closed surface, star-shaped about the origin of its object frame O.
 
@@ -218,19 +236,8 @@ class Surface:
         arrays = [jets.stack(c) for c in D]
         if scalar:
             arrays = [a[None] for a in arrays]
-        d, d_u, d_v, d_uu, d_uv = arrays
-        rho, g, H = self.radial(d, derivatives=2)
-        Hd_u = np.einsum("...ij,...j->...i", H, d_u)
-        Hd_v = np.einsum("...ij,...j->...i", H, d_v)
-        out = (
-            rho,
-            dot(g, d_u),
-            dot(g, d_v),
-            dot(Hd_u, d_u) + dot(g, d_uu),
-            dot(Hd_u, d_v) + dot(g, d_uv),
-            dot(Hd_v, d_v) - dot(g, d),
-        )
-        return tuple(float(x[0]) for x in out) if scalar else out
+        d = arrays[0]
+        return _radial_jet(self.radial(d, derivatives=2), *arrays, scalar=scalar)
 
     def surface_jet(self, chart: int, u, v, xp=np) -> SurfaceJet:
         """``f`` and its first and second derivatives at ``(u, v)`` of chart ``chart`` as
@@ -574,18 +581,8 @@ class SphericalHarmonicSurface(Surface):
             d, d_u, d_v, d_uu, d_uv = (np.array([t], dtype=float) for t in D)
         else:
             d, d_u, d_v, d_uu, d_uv = (np.array(t, dtype=float) for t in D)
-        rho, g, H = self.function.evaluate(d, derivatives=2)
-        Hd_u = np.einsum("...ij,...j->...i", H, d_u)
-        Hd_v = np.einsum("...ij,...j->...i", H, d_v)
-        out = (
-            rho,
-            dot(g, d_u),
-            dot(g, d_v),
-            dot(Hd_u, d_u) + dot(g, d_uu),
-            dot(Hd_u, d_v) + dot(g, d_uv),
-            dot(Hd_v, d_v) - dot(g, d),
-        )
-        return tuple(float(x[0]) for x in out) if scalar else out
+        return _radial_jet(self.function.evaluate(d, derivatives=2), d, d_u, d_v, d_uu, d_uv,
+                           scalar=scalar)
 
     @property
     def bounding_radius(self) -> float:
