@@ -475,6 +475,10 @@ def _sweep(args) -> int:
         print(json_text(summary))
     else:
         print(sweep_text(summary))
+    wrong = sum(summary["status"].get(k, 0) for k in ("missed", "grasp_lost"))
+    if wrong:  # what a sweep measures, not an error of the sweep: said, exit status 0
+        print(f"dxgrip sweep: {wrong} of {len(result.rows)} cells missed their goal or lost "
+              "the grasp (the status column)", file=sys.stderr)
     failed = summary["status"].get("failed", 0)
     if failed:
         print(f"dxgrip sweep: {failed} of {len(result.rows)} cells failed (their errors are in "

@@ -204,6 +204,7 @@ def test_a_sweep_gives_one_table_on_both_engines_and_resumes(tmp_path):
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert done.returncode == 1, done.stderr
     assert "1 of 2 cells failed" in done.stderr
+    assert ("1 of 2 cells missed their goal" in done.stderr) == (ran["status"] == "missed")
     summary = json.loads(done.stdout)
     assert (summary["ran"], summary["kept"], summary["status"]) == (0, 2, {
         "failed": 1, ran["status"]: 1})
