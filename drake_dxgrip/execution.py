@@ -25,8 +25,13 @@
    loop's tolerance, a correction is planned from it to the goal (steps 2-3, the turn about
    the pad normal left free for a goal at the pad's centre), mapped from the commands the
    gripper holds (so the commands continue without a jump: every plan starts and ends at
-   rest) and played.  The plans are local-local in effect: a correction from a pose a few
-   degrees off is a few centimetres of rolling, and ends a fraction of that off.  A
+   rest) and played.  A correction may end anywhere within ``CORRECTION_CONTACT_BUDGET`` of
+   the loop's position tolerance of the goal contact, so it is first sought as the one
+   straight roll that sets the goal's tilt
+   (:func:`~drake_dxgrip.planners.straight.plan_straight_tilt`; the final turn sets the rest
+   of the orientation), a fraction of a millimetre; only when that roll ends outside the
+   budget is it planned, to the goal contact moved by the budget towards where the roll ends
+   (centimetres: setting the contact at a given tilt takes loops).  A
    correction that cannot be planned or mapped ends the loop, with why, and the run keeps
    what it executed.
 
@@ -61,6 +66,7 @@ from drake_dxgrip.planners.obstacles import Obstacles
 from drake_dxgrip.planners.rolling_planner import plan_rolling
 from drake_dxgrip.planners.sampling import nearest_turn_about_z, rotation_angle, tilt_angle
 from drake_dxgrip.planners.scenario import ObstaclesSpec, WorkspaceSpec
+from drake_dxgrip.planners.straight import plan_straight_tilt
 from drake_dxgrip.rolling import resting_pose
 from drake_dxgrip.runs import _GraspWatch, _MeshcatSession, advance, make_simulator
 from drake_dxgrip.scenario import StationScenario, check_grasp_can_form
@@ -170,6 +176,32 @@ CLOSED_LOOP_CONTACT_M = 0.001
 #: 0.6 instead gave the same plans on a random goal of bench_execute.py: the direct planner
 #: ends well inside either, so the corrections' length is not set by it.)
 CORRECTION_TOLERANCE_RATIO = 0.25
+#: A correction with the turn about the pad normal free may end anywhere within this fraction
+#: of the loop's position tolerance of the goal contact (the rest of the tolerance is left for
+#: the correction's own error): the shortest plan into that set is then often one straight roll
+#: of a fraction of a millimetre (planners.straight) instead of centimetres of loops.
+CORRECTION_CONTACT_BUDGET = 0.6
+
+
+def _correction_in_budget(surface, X_LO_start, R_LO_goal, c_L_goal, obstacles, budget,
+                          angle_tolerance):
+    """A correction into the goal's tolerance set, the turn about the normal being free:
+    ``(plan, c_L_goal)``.  The straight roll that sets the goal's tilt
+    (:func:`~drake_dxgrip.planners.straight.plan_straight_tilt`) when it ends within ``budget``
+    (m) of the goal contact ``c_L_goal``; otherwise no plan, and the goal contact moved
+    ``budget`` towards where that roll ends, so that the planner's loops carry the contact
+    only the rest of the way."""
+    try:
+        plan = plan_straight_tilt(surface, X_LO_start, R_LO_goal, obstacles,
+                                  angle_tolerance=angle_tolerance,
+                                  max_length=2.0 * obstacles.workspace.radius)
+    except PlanningError:
+        return None, c_L_goal
+    miss = plan.plane_path[-1] - c_L_goal
+    distance = float(np.linalg.norm(miss))
+    if distance <= budget:
+        return plan, c_L_goal
+    return None, c_L_goal + budget * miss / distance
 
 
 def goal_targets(closed_loop: str) -> tuple[float, float]:
@@ -470,16 +502,23 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
 
     def plan_and_map(X_LO_start, commands, position_tolerance, angle_tolerance,
                      free_turn=x.free_turn, upper_pad_radius=x.upper_pad_radius,
-                     final_turn_room=True):
+                     final_turn_room=True, contact_budget=None):
         # A plan from X_LO_start (in L at the lower pad's commanded angle) to the goal, mapped
         # from the commands (offset, upper pad, lower pad) the gripper holds, and timed.
+        # contact_budget (m; corrections with the turn free only): the plan may end anywhere
+        # within it of the goal contact, and is the shortest into that set that is found.
         offset0, upper0, phi0 = commands
         phi_goal = best_lower_pad_angle(X_LO_start.rotation().matrix(), R_GO_goal)
         R_LO_goal = _Rz(-phi_goal).matrix() @ R_GO_goal
         c_L_goal = _Rz(-phi_goal).matrix()[:2, :2] @ goal_contact
-        X_LO_goal = resting_pose(surface, c_L_goal, R_LO_goal)
         obstacles = Obstacles.from_spec(surface, ObstaclesSpec(workspace=WorkspaceSpec(
             center=[0.0, 0.0], radius=x.lower_pad_radius)))
+        plan = None
+        if contact_budget is not None:
+            plan, c_L_goal = _correction_in_budget(
+                surface, X_LO_start, R_LO_goal, c_L_goal, obstacles, contact_budget,
+                angle_tolerance)
+        X_LO_goal = resting_pose(surface, c_L_goal, R_LO_goal)
         gripper = None
         if x.turn_free:  # no hole about the lower pad's axis: with one (2 mm), the direct
             # planner solved 0 of 11 pieces of execute_sphere; the mapping turns there
@@ -489,11 +528,12 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
                 d_min=0.0, d_max=MAX_OFFSET - 0.001)
         # free_turn: a goal at the pad's centre stays there when the lower pad turns, so any
         # turn about its normal will do, and the lower pad's final turn makes up the rest.
-        plan = plan_rolling(surface, X_LO_start, X_LO_goal, obstacles,
-                            position_tolerance=position_tolerance,
-                            angle_tolerance=angle_tolerance,
-                            settings=x.planner, state_constraints=gripper,
-                            free_goal_yaw=free_turn)
+        if plan is None:
+            plan = plan_rolling(surface, X_LO_start, X_LO_goal, obstacles,
+                                position_tolerance=position_tolerance,
+                                angle_tolerance=angle_tolerance,
+                                settings=x.planner, state_constraints=gripper,
+                                free_goal_yaw=free_turn)
         if free_turn:
             phi_goal = best_lower_pad_angle(plan.predicted_final_pose.rotation().matrix(),
                                             R_GO_goal)
@@ -612,13 +652,17 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
                         g.pad_radius - 0.0005),
                     # A correction's final turn is short: room for any turn would cost
                     # radians of turns (measured: 1.9 against 0.4 rad on one correction).
-                    final_turn_room=False)
+                    final_turn_room=False,
+                    contact_budget=(CORRECTION_CONTACT_BUDGET * cl.position_tolerance
+                                    if cl.free_turn and centred and not x.turn_free
+                                    else None))
             except PlanningError as exc:  # keep what was executed, say why it stopped
                 preparation += time.perf_counter() - began
                 replans.append({**event, "replanned": False, "failed": str(exc)})
                 break
             preparation += time.perf_counter() - began
             replans.append({**event, "replanned": True,
+                            "method": plan.method,
                             "rolling_length_m": plan.rolling_length_m,
                             "planning_time_s": plan.planning_time_s,
                             "relative_spin_rad": _relative_spin(traj)})
