@@ -29,8 +29,9 @@ turn about the pad normal).
 (``execution.closed_loop``), side by side in one pool, and adds rows with a deliberately wrong
 model: the pads' friction x 0.7 and x 1.3 and the object 5 % larger than planned
 (``execution.planned_object_scale: 1 / 1.05``), on ``execute`` and ``execute_sphere``.  The
-closed-loop columns: its final error, the corrections planned, the motion's duration with them
-and the whole run's wall time.
+closed-loop columns: its final error, the corrections planned and how many of them were one
+straight roll (planners.straight), the motion's duration with them and the whole run's wall
+time.
 """
 
 import argparse
@@ -60,8 +61,10 @@ def _closed_columns(d, error, wall) -> str:
         return f" | {error}"
     lost = "" if d["grasp_lost_at_s"] is None else f" lost at {d['grasp_lost_at_s']:.1f} s"
     failed = [c["failed"] for c in d["replans"]["checks"] if "failed" in c]
+    straight = sum(c.get("method") == "straight" for c in d["replans"]["checks"])
     return (f" | {d['error']['angle_deg']:7.2f} {d['error']['contact_m'] * 1e3:8.2f} "
-            f"{d['replans']['count']:5d} {d['motion_time_s']:7.1f} {wall:6.0f}{lost}"
+            f"{d['replans']['count']:5d} {straight:8d} {d['motion_time_s']:7.1f} "
+            f"{wall:6.0f}{lost}"
             + (f" ({failed[0][:60]})" if failed else ""))
 
 
@@ -152,8 +155,9 @@ def main(argv=None) -> int:
     units = (f"{'':<34} {'deg':>7} {'mm':>8} {'m':>7} {'rad':>8} {'rad':>6} {'s':>7} {'s':>6} "
              f"{'s':>6} {'x':>5}")
     if args.closed_loop:
-        head += f" | {'closed':>7} {'contact':>8} {'fixes':>5} {'motion':>7} {'wall':>6}"
-        units += f" | {'deg':>7} {'mm':>8} {'':>5} {'s':>7} {'s':>6}"
+        head += (f" | {'closed':>7} {'contact':>8} {'fixes':>5} {'straight':>8} "
+                 f"{'motion':>7} {'wall':>6}")
+        units += f" | {'deg':>7} {'mm':>8} {'':>5} {'':>8} {'s':>7} {'s':>6}"
     print(head)
     print(units)
     angles, closed_angles, closed_contacts = [], [], []

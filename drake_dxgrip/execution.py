@@ -25,13 +25,13 @@
    loop's tolerance, a correction is planned from it to the goal (steps 2-3, the turn about
    the pad normal left free for a goal at the pad's centre), mapped from the commands the
    gripper holds (so the commands continue without a jump: every plan starts and ends at
-   rest) and played.  A correction may end anywhere within ``CORRECTION_CONTACT_BUDGET`` of
-   the loop's position tolerance of the goal contact, so it is first sought as the one
-   straight roll that sets the goal's tilt
+   rest) and played.  A correction may end anywhere within the loop's tolerance of the goal
+   contact, so it is first sought as the one straight roll that sets the goal's tilt
    (:func:`~drake_dxgrip.planners.straight.plan_straight_tilt`; the final turn sets the rest
    of the orientation), a fraction of a millimetre; only when that roll ends outside the
-   budget is it planned, to the goal contact moved by the budget towards where the roll ends
-   (centimetres: setting the contact at a given tilt takes loops).  A
+   tolerance is it planned, to the goal contact moved by ``CORRECTION_CONTACT_BUDGET`` of the
+   tolerance towards where the roll ends (centimetres: setting the contact at a given tilt
+   takes loops).  A
    correction that cannot be planned or mapped ends the loop, with why, and the run keeps
    what it executed.
 
@@ -176,21 +176,23 @@ CLOSED_LOOP_CONTACT_M = 0.001
 #: 0.6 instead gave the same plans on a random goal of bench_execute.py: the direct planner
 #: ends well inside either, so the corrections' length is not set by it.)
 CORRECTION_TOLERANCE_RATIO = 0.25
-#: A correction with the turn about the pad normal free may end anywhere within this fraction
-#: of the loop's position tolerance of the goal contact (the rest of the tolerance is left for
-#: the correction's own error): the shortest plan into that set is then often one straight roll
-#: of a fraction of a millimetre (planners.straight) instead of centimetres of loops.
+#: A closed-loop correction with the turn about the pad normal free is one straight roll
+#: (planners.straight) when that roll ends within the loop's position tolerance of the goal
+#: contact; otherwise it is planned to the goal contact moved by this fraction of the tolerance
+#: towards where the roll ends (the rest of the tolerance left for the correction's own error
+#: and the measurement's noise), which shortens the loops that carry the contact.
 CORRECTION_CONTACT_BUDGET = 0.6
 
 
 def _correction_in_budget(surface, X_LO_start, R_LO_goal, c_L_goal, obstacles, budget,
-                          angle_tolerance):
+                          tolerance, angle_tolerance):
     """A correction into the goal's tolerance set, the turn about the normal being free:
     ``(plan, c_L_goal)``.  The straight roll that sets the goal's tilt
-    (:func:`~drake_dxgrip.planners.straight.plan_straight_tilt`) when it ends within ``budget``
-    (m) of the goal contact ``c_L_goal``; otherwise no plan, and the goal contact moved
-    ``budget`` towards where that roll ends, so that the planner's loops carry the contact
-    only the rest of the way."""
+    (:func:`~drake_dxgrip.planners.straight.plan_straight_tilt`) when it ends within the loop's
+    ``tolerance`` (m) of the goal contact ``c_L_goal``: a fraction of a millimetre of rolling,
+    where a planned correction would be centimetres and leave about a degree of new error.
+    Otherwise no plan, and the goal contact moved ``budget`` (m) towards where that roll ends,
+    so that the planner's loops carry the contact only the rest of the way."""
     try:
         plan = plan_straight_tilt(surface, X_LO_start, R_LO_goal, obstacles,
                                   angle_tolerance=angle_tolerance,
@@ -199,7 +201,7 @@ def _correction_in_budget(surface, X_LO_start, R_LO_goal, c_L_goal, obstacles, b
         return None, c_L_goal
     miss = plan.plane_path[-1] - c_L_goal
     distance = float(np.linalg.norm(miss))
-    if distance <= budget:
+    if distance <= tolerance:
         return plan, c_L_goal
     return None, c_L_goal + budget * miss / distance
 
@@ -517,7 +519,7 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
         if contact_budget is not None:
             plan, c_L_goal = _correction_in_budget(
                 surface, X_LO_start, R_LO_goal, c_L_goal, obstacles, contact_budget,
-                angle_tolerance)
+                cl.position_tolerance, angle_tolerance)
         X_LO_goal = resting_pose(surface, c_L_goal, R_LO_goal)
         gripper = None
         if x.turn_free:  # no hole about the lower pad's axis: with one (2 mm), the direct

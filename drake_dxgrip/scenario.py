@@ -149,8 +149,10 @@ class ClosedLoopSpec:
     contacts: str = "tactile"
     seed: int = 0
     # Replan while the measured pose is farther than these from the goal (m, degrees).  The
-    # corrections are planned to a quarter of them.
-    position_tolerance: float = 0.0005
+    # planned corrections aim at a quarter of them.  The contact's is 0.8 mm, not 0.5: a
+    # correction of the contact alone takes centimetres of loops, measured to leave 0.5-3 deg
+    # of new error, more than a contact error under 1 mm is worth (bench_execute.py).
+    position_tolerance: float = 0.0008
     angle_tolerance_deg: float = 0.5
     max_replans: int = 6
     # Plan the corrections with the turn about the pad normal left free (the lower pad's final

@@ -36,8 +36,10 @@ from drake_dxgrip.rolling import resting_pose, roll_from_state, state_from_pose
 
 __all__ = ["plan_straight_tilt"]
 
-#: Newton iterations before the roll is declared not found.
+#: Newton iterations before the roll is declared not found, and halvings of a step that does
+#: not reduce the residual.
 MAX_ITERATIONS = 20
+MAX_HALVINGS = 5
 #: Finite-difference step of the Jacobian, as a fraction of the surface's inner radius.
 FD_STEP = 1e-5
 #: Integration tolerances of the rolls (relative, absolute in metres).
@@ -100,13 +102,18 @@ def plan_straight_tilt(surface, X_PO_start, R_PO_goal, obstacles: Obstacles, *,
                 f"no straight roll sets the tilt: the tilt does not change with the roll at "
                 f"contact {np.round(start.x + s, 5).tolist()} m (a flat part of the surface); "
                 f"{np.degrees(tilt_angle(rolled(s), R_goal)):.3g} deg of tilt left")
-        s = s + step
-        if np.linalg.norm(s) > max_length:
-            raise PlanningError(
-                f"the tilt of {np.degrees(tilt_angle(X_PO_start.rotation().matrix(), R_goal)):.3g}"
-                f" deg needs a straight roll longer than {max_length * 1e3:.3g} mm (at least "
-                f"{np.linalg.norm(s) * 1e3:.3g} mm)")
-        r = residual(s)
+        for _ in range(MAX_HALVINGS + 1):  # damped: the residual must fall
+            if np.linalg.norm(s + step) > max_length:
+                raise PlanningError(
+                    f"the tilt of "
+                    f"{np.degrees(tilt_angle(X_PO_start.rotation().matrix(), R_goal)):.3g} deg "
+                    f"needs a straight roll longer than {max_length * 1e3:.3g} mm (at least "
+                    f"{np.linalg.norm(s + step) * 1e3:.3g} mm)")
+            r_new = residual(s + step)
+            if np.linalg.norm(r_new) < np.linalg.norm(r):
+                break
+            step = 0.5 * step
+        s, r = s + step, r_new
         if np.linalg.norm(r) <= 1e-3 * angle_tolerance:
             break
     path = np.vstack([start.x, start.x + s])

@@ -249,7 +249,9 @@ def test_closed_loop_on_motion_capture_corrects_what_open_loop_misses():
     seeded noise): after the plan's motion the measured pose is off the goal by several
     degrees (open loop: 5-9 deg on this tilt, README); corrections planned from it, each
     mapped from the commands the gripper holds, bring the true pose within the closed-loop
-    issue's 1 deg and 1 mm (measured 0.43 deg / 0.21 mm after three corrections)."""
+    issue's 1 deg and 1 mm (measured 0.35 deg / 0.25 mm after three corrections, two planned
+    (centimetres) and one straight roll of under a millimetre that set the tilt before the
+    final turn took the rest)."""
     scenario = load_named_station_scenario(
         "execute", "execution: {goal_rpy_deg: [20, 0, 30], closed_loop: {mode: mocap}}")
     result = run_execution(scenario)
@@ -260,7 +262,10 @@ def test_closed_loop_on_motion_capture_corrects_what_open_loop_misses():
     assert np.degrees(result.error_angle) <= 1.0 and result.error_contact <= 0.001
     # The last check measured the final pose, through the noise (0.2 deg rms).
     assert abs(checks[-1]["measured_angle_deg"] - np.degrees(result.error_angle)) < 0.8
-    assert checks[-1]["measured_angle_deg"] <= 0.5 and checks[-1]["measured_contact_m"] <= 5e-4
+    assert checks[-1]["measured_angle_deg"] <= 0.5 and checks[-1]["measured_contact_m"] <= 8e-4
+    # A correction into the goal's tolerance set that one straight roll reaches is that roll.
+    straight = [c for c in checks if c.get("method") == "straight"]
+    assert straight and all(c["rolling_length_m"] < 0.001 for c in straight)
     # Every correction starts where the commands were: no jump at a splice.
     segments = result.segments
     assert len(segments) == 1 + sum(c["replanned"] for c in checks) >= 2
@@ -271,6 +276,22 @@ def test_closed_loop_on_motion_capture_corrects_what_open_loop_misses():
     assert d["closed_loop"] == "mocap" and d["replans"]["count"] == len(segments) - 1
     assert d["replans"]["times_s"] == sorted(d["replans"]["times_s"])
     assert d["history"][-1]["t_s"] > segments[-1][0] - segments[0][0]
+
+
+@pytest.mark.slow
+def test_closed_loop_reaches_a_goal_where_planned_corrections_alone_wandered():
+    """Random goal 0 of bench_execute.py: with every correction planned by the direct
+    planner (2-3 cm each, up to 3.3 rad of upper-pad spin relative to the object) the error
+    wandered between 0.6 and 1.5 deg and the run ended 1.52 deg / 1.21 mm off after the six
+    corrections; with the straight corrections it ends within 1 deg / 1 mm (measured 0.43 deg
+    / 0.44 mm after two, one of them straight)."""
+    scenario = load_named_station_scenario(
+        "execute", "execution: {goal_rpy_deg: [-7.72, -8.88, -164.65], "
+                   "closed_loop: {mode: mocap}}")
+    result = run_execution(scenario)
+    assert result.grasp_lost_at is None
+    assert result.reached_goal, (np.degrees(result.error_angle), result.error_contact)
+    assert any(c.get("method") == "straight" for c in result.replans)
 
 
 def test_closed_loop_settings_are_checked():

@@ -92,3 +92,41 @@ def test_a_roll_off_the_workspace_is_refused():
     with pytest.raises(PlanningError, match="leaves free space"):
         plan_straight_tilt(surface, X_start, R_goal, _pad(surface, radius=0.004),
                            angle_tolerance=1e-6, max_length=0.02)
+
+
+def test_a_correction_is_the_straight_roll_when_it_ends_within_the_budget():
+    """The closed loop's choice (execution._correction_in_budget), on a sphere of radius r
+    whose straight roll s for a tilt is known (r times the tilt): taken when it ends within
+    the loop's tolerance of the goal contact; otherwise no plan, and the goal contact moved
+    by the budget towards the roll's end."""
+    from drake_dxgrip.execution import _correction_in_budget
+
+    r, budget, tolerance = 0.012, 0.0003, 0.0005
+    surface = Sphere(r)
+    obstacles = _pad(surface)
+    goal = np.zeros(2)
+    R_goal = _Rz(0.3)
+
+    def case(contact, s):  # start at `contact`, tilted so that the roll s sets the goal's tilt
+        R_start = Rotation.from_rotvec(-np.cross([0.0, 0.0, 1.0], np.r_[s, 0.0]) / r
+                                       ).as_matrix() @ _Rz(-0.2)
+        return _correction_in_budget(surface, resting_pose(surface, contact, R_start),
+                                     R_goal, goal, obstacles, budget, tolerance, 1e-6)
+
+    # 0.1 mm off, a tilt of 0.2 mm of rolling towards the goal: ends 0.1 mm the other side.
+    plan, target = case([0.0001, 0.0], [-0.0002, 0.0])
+    assert plan.method == "straight" and np.array_equal(target, goal)
+    np.testing.assert_allclose(plan.plane_path[-1], [-0.0001, 0.0], atol=1e-9)
+    # 0.45 mm off, the tilt moving it 0.03 mm farther: inside the tolerance, taken.
+    plan, _ = case([0.00045, 0.0], [0.00003, 0.0])
+    assert plan is not None and np.linalg.norm(plan.plane_path[-1]) == pytest.approx(
+        0.00048, abs=1e-9)
+    # The same, the tilt moving it 0.1 mm farther: not taken; the goal moved by the budget
+    # towards the roll's end (0.55 mm along +x).
+    plan, target = case([0.00045, 0.0], [0.0001, 0.0])
+    assert plan is None
+    np.testing.assert_allclose(target, [budget, 0.0], atol=1e-9)
+    # 0.2 mm off, a tilt of 2 mm of rolling: ends 1.8 mm off, outside both.
+    plan, target = case([0.0002, 0.0], [-0.002, 0.0])
+    assert plan is None
+    np.testing.assert_allclose(target, [-budget, 0.0], atol=1e-9)
