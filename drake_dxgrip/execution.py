@@ -507,8 +507,9 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
                      final_turn_room=True, contact_budget=None):
         # A plan from X_LO_start (in L at the lower pad's commanded angle) to the goal, mapped
         # from the commands (offset, upper pad, lower pad) the gripper holds, and timed.
-        # contact_budget (m; corrections with the turn free only): the plan may end anywhere
-        # within it of the goal contact, and is the shortest into that set that is found.
+        # contact_budget (m; corrections with the turn free only): the straight roll that sets
+        # the tilt when it ends within the loop's tolerance, else a plan to the goal contact
+        # moved by the budget towards that roll's end (_correction_in_budget).
         offset0, upper0, phi0 = commands
         phi_goal = best_lower_pad_angle(X_LO_start.rotation().matrix(), R_GO_goal)
         R_LO_goal = _Rz(-phi_goal).matrix() @ R_GO_goal

@@ -150,8 +150,9 @@ class ClosedLoopSpec:
     seed: int = 0
     # Replan while the measured pose is farther than these from the goal (m, degrees).  The
     # planned corrections aim at a quarter of them.  The contact's is 0.8 mm, not 0.5: a
-    # correction of the contact alone takes centimetres of loops, measured to leave 0.5-3 deg
-    # of new error, more than a contact error under 1 mm is worth (bench_execute.py).
+    # correction of the contact alone takes centimetres of loops (three measured in
+    # bench_execute.py left 1.2-2.9 deg of new error), more than a contact error under 1 mm is
+    # worth.
     position_tolerance: float = 0.0008
     angle_tolerance_deg: float = 0.5
     max_replans: int = 6
