@@ -18,6 +18,15 @@ ratio's median and worst; and the same exploration sampling the surface at every
 (``exploration.sample_steps: 1``) beside it.
 
     python benchmarks/bench_exploration.py --speed 4 [--speed-duration 6]
+
+``--planned N`` prints only the gaits' table instead (issue 14, part 2): the planned gait
+(``explore_planned``, ``explore_planned_tactile``, 10 s) against the figure-eight's
+(``explore``, ``explore_tactile``, cut to the same 10 s) on the scenario's ellipsoid and N
+more drawn at random (seeded: semi-axes 20-35 mm, aspect at most 1.7), and on the scenario's
+ellipsoid from two more start orientations, two runs side by side, with the median and worst
+of each column.
+
+    python benchmarks/bench_exploration.py --planned 5 [--planned-duration 10]
 """
 
 from __future__ import annotations
@@ -141,6 +150,94 @@ def speed_table(count: int, duration: float, scenario_name: str = "explore") -> 
           "exploration sampling the surface at every step (exploration.sample_steps 1).")
 
 
+def planned_objects(count: int, seed: int = 0) -> list[str]:
+    """The scenario's ellipsoid and ``count`` more (seeded): semi-axes drawn in 20-35 mm,
+    redrawn until the longest is at most 1.7 times the shortest (issue 14's objects)."""
+    rng = np.random.default_rng(seed)
+    objects = ["ellipsoid:0.03,0.025,0.022"]
+    while len(objects) < count + 1:
+        axes = np.sort(rng.uniform(0.020, 0.035, 3))[::-1]
+        if axes[0] <= 1.7 * axes[2]:
+            objects.append("ellipsoid:" + ",".join(f"{v:.4f}" for v in axes))
+    return objects
+
+
+#: The scenario's ellipsoid also starts from these orientations R_FO (rpy, degrees): on its
+#: side and on the end of its long axis.
+PLANNED_STARTS = ((90.0, 0.0, 0.0), (0.0, 90.0, 0.0))
+
+
+def _run_gait(job):
+    name, (spec, rpy), duration, reach = job
+    from drake_dxgrip.runs import run_exploration
+    from drake_dxgrip.scenario import load_named_station_scenario
+
+    fields = [f"object: '{spec}'"] + ([f"R_FO_rpy_deg: {list(rpy)}"] if rpy else [])
+    if reach is not None and "planned" in name:
+        fields.append(f"exploration: {{planned_reach: {reach}}}")
+    text = "{" + ", ".join(fields) + "}"
+    scenario = load_named_station_scenario(name, text=text)
+    try:
+        return run_exploration(scenario, duration=duration).summary()
+    except Exception as exc:  # noqa: BLE001 - reported in the table
+        return {"error": f"{type(exc).__name__}: {exc}"}
+
+
+def planned_table(count: int, duration: float, reach: float | None = None) -> int:
+    """The planned gait against the figure-eight's (module docstring); returns the number of
+    planned runs that miss the issue's targets (1 % exact, 2 % tactile)."""
+    objects = [(spec, None) for spec in planned_objects(count)] + [
+        (planned_objects(0)[0], rpy) for rpy in PLANNED_STARTS]
+    gaits = (("figure-eight", "explore", "explore_tactile"),
+             ("planned", "explore_planned", "explore_planned_tactile"))
+    jobs = [(name, spec, duration, reach) for spec in objects for _, *names in gaits
+            for name in names]
+    start = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        rows = dict(zip(jobs, pool.map(_run_gait, jobs)))
+    wall = time.perf_counter() - start
+    print(f"\ngaits: {duration:g} s simulated per run, two runs side by side ({wall:.0f} s "
+          f"wall); planned reach {'the scenario' + chr(39) + 's' if reach is None else reach}")
+    head = f"{'object (start R_FO)':44s} " + " ".join(
+        f"{label + ' ' + contacts:>24s}" for label, *_ in gaits
+        for contacts in ("exact", "tactile"))
+    print(head)
+    print("-" * len(head))
+    columns: dict = {}
+    missed = 0
+    for spec in objects:
+        cells = []
+        for label, *names in gaits:
+            for name, target in zip(names, (0.01, 0.02)):
+                s = rows[(name, spec, duration, reach)]
+                if "error" in s or "rms_radial_error_rel" not in s:
+                    cells.append(f"{'failed':>24s}")
+                    missed += label == "planned"
+                    continue
+                err, drift = s["rms_radial_error_rel"], np.degrees(s["pose_drift_angle_rad"])
+                columns.setdefault(name, []).append((err, drift, s["realtime_rate"] or 0.0))
+                lost = "L" if s["grasp_lost_at_s"] is not None else " "
+                missed += label == "planned" and (err > target or lost == "L")
+                cells.append(f"{100 * err:6.2f}% {drift:4.1f}d {s['realtime_rate']:4.2f}x"
+                             f"{lost:>2s}".rjust(24))
+        label = spec[0] + ("" if spec[1] is None else
+                           " rpy " + " ".join(f"{v:g}" for v in spec[1]))
+        print(f"{label:44s} " + " ".join(cells))
+    for stat, fn in (("median", np.median), ("worst", np.max)):
+        cells = []
+        for _, *names in gaits:
+            for name in names:
+                v = np.array(columns.get(name, [(np.nan,) * 3]))
+                rate = np.median(v[:, 2]) if stat == "median" else v[:, 2].min()
+                cells.append(f"{100 * fn(v[:, 0]):6.2f}% {fn(v[:, 1]):4.1f}d {rate:4.2f}x  "
+                             .rjust(24))
+        print(f"{stat:44s} " + " ".join(cells))
+    print("each cell: rms radial error of the fit (relative to the mean radius), the pose "
+          "estimate's drift at the end (deg), the real-time rate with another run beside it, "
+          "L if the grasp was lost.  Targets (planned, in 10 s): 1 % exact, 2 % tactile.")
+    return missed
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=20.0)
@@ -149,7 +246,16 @@ def main(argv=None) -> int:
                         help="only the speed table: the scenario's ellipsoid and N more "
                              "(seeded), exploration against the bare station")
     parser.add_argument("--speed-duration", type=float, default=6.0)
+    parser.add_argument("--planned", type=int, default=None, metavar="N",
+                        help="only the gaits' table: the planned gait against the "
+                             "figure-eight on the scenario's ellipsoid and N random ones")
+    parser.add_argument("--planned-duration", type=float, default=10.0)
+    parser.add_argument("--planned-reach", type=float, default=None,
+                        help="exploration.planned_reach of the planned runs (m)")
     args = parser.parse_args(argv)
+    if args.planned is not None:
+        planned_table(args.planned, args.planned_duration, args.planned_reach)
+        return 0
     if args.speed is not None:
         speed_table(args.speed, args.speed_duration)
         return 0

@@ -142,6 +142,19 @@ class PadCommandSource(LeafSystem):
         output.SetFromVector(self._values(context, True)[:1])
 
 
+def add_commanded_station(builder, scenario: StationScenario, meshcat=None):
+    """Add the station (external task inputs) named ``station`` and a
+    :class:`PadCommandSource` named ``commands`` holding ``execution.initial_offset``, wired
+    to its jaw inputs, to ``builder``; returns both."""
+    station = builder.AddNamedSystem("station", MakeDxGripStation(
+        scenario, meshcat, external_task=True))
+    source = builder.AddNamedSystem("commands",
+                                    PadCommandSource(scenario.execution.initial_offset))
+    for port in ("offset", "pad_angles", "pad_rates", "offset_rate"):
+        builder.Connect(source.GetOutputPort(port), station.GetInputPort(f"jaw.{port}"))
+    return station, source
+
+
 def best_lower_pad_angle(R_LO_start, R_GO_goal) -> float:
     """The final lower pad angle ``phi`` (rad, in ``(-pi, pi]``) for which the rolling from
     ``R_LO_start`` to ``Rz(-phi) R_GO_goal`` is the least rotation (geodesic angle)."""
@@ -436,11 +449,7 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
     start = check_grasp_can_form(scenario)
 
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", MakeDxGripStation(
-        scenario, meshcat, external_task=True))
-    source = builder.AddNamedSystem("commands", PadCommandSource(x.initial_offset))
-    for port in ("offset", "pad_angles", "pad_rates", "offset_rate"):
-        builder.Connect(source.GetOutputPort(port), station.GetInputPort(f"jaw.{port}"))
+    station, source = add_commanded_station(builder, scenario, meshcat)
     cl = x.closed_loop
     recon = None
     if cl.mode == "estimate":  # the pose estimate alone: no samples, no fit

@@ -136,6 +136,7 @@ class _GraspWatch:
         # Whether the object touched both pads when the controller saw the grasp
         # established (None: not yet seen), and when it did not (the pads met each other).
         self._confirmed = None
+        self._unconfirmed_since = None
         self.empty_at = None
 
     def _value(self, name, root_context) -> float:
@@ -170,10 +171,17 @@ class _GraspWatch:
         if self._confirmed is None and not math.isnan(self._value("established_at",
                                                                    root_context)):
             # The squeeze reached the loss level: from the object, or from the pads closing
-            # on each other without it?
-            self._confirmed = self._touched_pads(root_context) == set(self._pads)
-            if not self._confirmed:
-                self.empty_at = t
+            # on each other without it?  The contacts are checked until the object touches
+            # both pads, for up to grasp.loss_duration: a noisy squeeze (tactile sensing) can
+            # reach the level a step before the plant's sampled contact results show both
+            # contacts (they are those of the step before).
+            if self._touched_pads(root_context) == set(self._pads):
+                self._confirmed = True
+            elif self._unconfirmed_since is None:
+                self._unconfirmed_since = t
+            elif t - self._unconfirmed_since >= self.scenario.grasp.loss_duration - 1e-9:
+                self._confirmed = False
+                self.empty_at = self._unconfirmed_since
                 self.closed_to = self._value("separation", root_context)
                 return EventStatus.ReachedTermination(self.diagram, "pads closed on nothing")
         grasp = self.scenario.grasp
@@ -414,6 +422,11 @@ class ExplorationResult(GraspOutcome):
     # When the jaw command first needed a crank beyond its joint range (held by the hard
     # stops, so the jaws lagged the command), None if never.
     jaw_beyond_limits_at: float | None = None
+    # The planned gait (drake_dxgrip.planned_exploration): every roll chosen (its start,
+    # end point in L, score, duration) or why the gait stopped, and the wall-clock seconds
+    # spent choosing and mapping them.
+    planned_moves: list = field(default_factory=list)
+    planning_time: float = 0.0
 
     @property
     def samples(self) -> int:
@@ -429,6 +442,12 @@ class ExplorationResult(GraspOutcome):
                "wall_time_s": self.wall_time,
                "realtime_rate": self.duration / self.wall_time if self.wall_time else None,
                "fit_error": self.fit_error or None}
+        if self.planned_moves:
+            out.update({"planned_moves": len([m for m in self.planned_moves
+                                              if "stopped" not in m]),
+                        "planning_time_s": self.planning_time,
+                        "planned_stop": next((m["stopped"] for m in self.planned_moves
+                                              if "stopped" in m), None)})
         if self.fit is not None:
             out.update({"degree": self.fit.degree, "regularization": self.fit.regularization,
                         "weighting": self.fit.weighting, "fit_count": self.fit.count,
@@ -455,11 +474,16 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     ExplorationResult
     """
     e = scenario.exploration
+    if e.gait == "planned":
+        from drake_dxgrip.planned_exploration import run_planned_exploration
+
+        return run_planned_exploration(scenario, duration=duration, meshcat=meshcat,
+                                       progress=progress)
     total = float(scenario.duration if duration is None else duration)
     if not total > e.start_time:
         raise ExplorationError(f"duration {total} s must exceed the exploration's start "
                                f"{e.start_time} s")
-    regularization = check_regularization(e.regularization)
+    check_regularization(e.regularization)  # a bad one fails before simulating
     grasp = check_grasp_can_form(scenario)
     recorder = SampleRecorder()
     diagram = MakeExplorationDiagram(scenario, recorder, meshcat)
@@ -495,7 +519,21 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     with _MeshcatSession(meshcat, plant, plant_context):
         advance(simulator, total, chunk=0.5, progress=progress, after_chunk=record_history)
     wall = time.perf_counter() - start
+    return finish_exploration(scenario, simulator, recon, recorder, poses, watch, grasp,
+                              wall=wall, history=history,
+                              beyond_at=beyond[0] if beyond else None)
 
+
+def finish_exploration(scenario, simulator, recon, recorder, poses: dict, watch, grasp, *,
+                       wall: float, history: list, beyond_at: float | None
+                       ) -> ExplorationResult:
+    """The fit of an exploration that has run (either gait), evaluated against the true
+    object: ``poses`` maps simulated times (rounded to 1e-9 s) to the object's true world
+    pose, for the estimate's start and end to be compared with the poses at their own
+    times."""
+    e = scenario.exploration
+    context = simulator.get_context()
+    recon_context = recon.GetMyContextFromRoot(context)
     t0 = recon.initial_time(recon_context)
     X_OE = None
     drift = (float("nan"), float("nan"))
@@ -511,7 +549,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     fit, fit_error, accuracy = None, "", {}
     online = recon.get_fit(recon_context)
     try:
-        fit = online.solve(regularization, weighting=e.weighting)
+        fit = online.solve(check_regularization(e.regularization), weighting=e.weighting)
     except ReconstructionError as exc:  # too few samples or too little coverage
         fit_error = str(exc)
     if fit is not None and X_OE is not None:
@@ -525,13 +563,12 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
                              coverage=online.coverage(), drift_position=drift[0],
                              drift_angle=drift[1], accuracy=accuracy, wall_time=wall,
                              sample_history=history,
-                             jaw_beyond_limits_at=beyond[0] if beyond else None,
+                             jaw_beyond_limits_at=beyond_at,
                              grasp_established_at=watch.established_at(context),
                              grasp_failure=watch.failure(context),
                              object_width=grasp.width,
                              initial_separation=grasp.separation,
                              grasp_lost_reason=watch.lost_reason)
-
 
 
 def show_reconstruction(meshcat, result: ExplorationResult, path: str = "reconstruction"):

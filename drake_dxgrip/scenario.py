@@ -123,7 +123,19 @@ class ExplorationSpec:
     # Measured, 20 s of the explore scenario: 4 steps ran at 0.56-0.66x real time against
     # 0.47-0.55x and reconstructed to 0.833 % against 0.817 % (README, "Exploring an object").
     sample_steps: int = 1
+    # "figure_eight" (the gait above) or "planned": every roll chosen from the pose
+    # estimate and the fit's posterior so far (drake_dxgrip.planned_exploration), within
+    # planned_reach (m) of the lower pad's centre, with planned_hold (s) at rest after each,
+    # until the time is up or every direction's posterior standard deviation of the radius
+    # is below planned_std_threshold (m; 0: never).
+    gait: str = "figure_eight"
+    planned_reach: float = 0.012
+    planned_hold: float = 0.05
+    planned_std_threshold: float = 0.0
 
+
+#: The exploration gaits (``exploration.gait``).
+EXPLORATION_GAITS = ("figure_eight", "planned")
 
 #: The sources of the measured pose ``execution.closed_loop.mode`` takes ("off": open loop).
 CLOSED_LOOP_MODES = ("off", "mocap", "estimate")
@@ -426,6 +438,16 @@ def validate_station_scenario(s: StationScenario) -> None:
         raise ScenarioError(f"scenario field 'exploration' needs speed, sweep_radius, "
                             f"turn_rate, turn_acceleration > 0, loops_per_sweep >= 1, "
                             f"start_time >= 0, degree >= 0; got {e}")
+    if e.gait not in EXPLORATION_GAITS:
+        raise ScenarioError(f"scenario field 'exploration.gait' must be one of "
+                            f"{', '.join(EXPLORATION_GAITS)}, got {e.gait!r}")
+    pad = dxgrip_geometry().pad_radius
+    if not (0 < e.planned_reach < pad and e.planned_hold >= 0
+            and e.planned_std_threshold >= 0):
+        raise ScenarioError(f"scenario field 'exploration' needs 0 < planned_reach < the pad's "
+                            f"radius {pad} m, planned_hold >= 0 s and planned_std_threshold "
+                            f">= 0 m; got {e.planned_reach}, {e.planned_hold}, "
+                            f"{e.planned_std_threshold}")
     x = s.execution
     for key, n in (("goal_rpy_deg", 3), ("goal_contact", 2)):
         value = getattr(x, key)

@@ -77,6 +77,10 @@ OneOfEverything:
     seed: 2
     start_time: 0.5
     sample_steps: 2
+    gait: planned
+    planned_reach: 0.013
+    planned_hold: 0.08
+    planned_std_threshold: 0.0001
   execution:
     goal_rpy_deg: [10.0, -5.0, 45.0]
     goal_contact: [0.002, -0.001]

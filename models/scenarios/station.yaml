@@ -104,6 +104,33 @@ explore_tactile:
   exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
                 speed: 0.04, sweep_radius: 0.017, sample_steps: 4}   # as in explore
 
+# Explore the ellipsoid by rolls planned on what is known so far, in 10 s instead of 20.
+# The planned gait (drake_dxgrip.planned_exploration): every roll chosen from the pose
+# estimate and the posterior of the samples so far, a straight roll of the lower contact
+# within 12 mm of the lower pad's centre, mapped onto the jaws and timed
+# (benchmarks/bench_exploration.py --planned).
+explore_planned:
+  object: ellipsoid:0.03,0.025,0.022
+  R_FO_rpy_deg: [0, 0, 0]
+  R_WF_rpy_deg: [0, 0, 0]
+  grasp: {grasp_force: 5.0, admittance: 0.02}
+  duration: 10.0
+  plant_config: {use_sampled_output_ports: true}   # as in explore
+  exploration: {contacts: contact_results, degree: 4, regularization: "1e-6",
+                weighting: directions, speed: 0.04, sample_steps: 4, gait: planned}
+
+# The same with intrinsic tactile sensing, the sensors' noise as in explore_tactile.
+explore_planned_tactile:
+  object: ellipsoid:0.03,0.025,0.022
+  R_FO_rpy_deg: [0, 0, 0]
+  R_WF_rpy_deg: [0, 0, 0]
+  grasp: {grasp_force: 5.0, admittance: 0.02}
+  ft_sensor: {noise_std_force: 0.2, noise_std_torque: 0.002, seed: 0}   # as in explore_tactile
+  duration: 10.0
+  plant_config: {use_sampled_output_ports: true}
+  exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
+                speed: 0.04, sample_steps: 4, gait: planned}
+
 # The paper's Fig. 16 object (a hemisphere on a 45 deg cone) explored like the ellipsoid.  Its
 # reconstruction misses issue 5's targets (8.5-10 % rms radial error after 20 s): see
 # benchmarks/bench_exploration.py and drake_dxgrip/systems/exploration_gait.py (lying on a
