@@ -38,8 +38,9 @@ robot knows.  After the grasp has settled and the pose estimate has started,
    keeps estimating and sampling, and the loop repeats from where the object ends (a wrong
    model only makes a roll end somewhere else, which the next choice starts from).
 
-It stops when the time is up, when no candidate can be executed, or when every direction's
-standard deviation is below ``exploration.planned_std_threshold`` (m; 0: never).  The
+It stops when the time is up, when no candidate can be executed, or when no direction's
+unknown-ness (the posterior's excess over what sampling gives) reaches
+``exploration.planned_std_threshold`` (m; 0: never).  The
 result is :func:`~drake_dxgrip.runs.run_exploration`'s, with every roll chosen in
 ``planned_moves``.
 

@@ -126,8 +126,8 @@ class ExplorationSpec:
     # "figure_eight" (the gait above) or "planned": every roll chosen from the pose
     # estimate and the fit's posterior so far (drake_dxgrip.planned_exploration), within
     # planned_reach (m) of the lower pad's centre, with planned_hold (s) at rest after each,
-    # until the time is up or every direction's posterior standard deviation of the radius
-    # is below planned_std_threshold (m; 0: never).
+    # until the time is up or no direction's posterior standard deviation of the radius
+    # exceeds its median over the sampled directions by planned_std_threshold (m; 0: never).
     gait: str = "figure_eight"
     planned_reach: float = 0.012
     planned_hold: float = 0.05
