@@ -422,9 +422,10 @@ class ExplorationResult(GraspOutcome):
     # When the jaw command first needed a crank beyond its joint range (held by the hard
     # stops, so the jaws lagged the command), None if never.
     jaw_beyond_limits_at: float | None = None
-    # The planned gait (drake_dxgrip.planned_exploration): every roll chosen (its start,
-    # end point in L, score, duration) or why the gait stopped, and the wall-clock seconds
-    # spent choosing and mapping them.
+    # The planned gait (drake_dxgrip.planned_exploration): every roll chosen (its time, the
+    # start and end of E's origin and the lower contact's predicted end in L, m, its value,
+    # whether it rolled back, its duration and the upper pad's spin) or why the gait
+    # stopped, and the wall-clock seconds spent choosing and mapping them.
     planned_moves: list = field(default_factory=list)
     planning_time: float = 0.0
 
