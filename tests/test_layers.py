@@ -54,6 +54,7 @@ LAYERS = {
     "drake_dxgrip.runs": 6,
     "drake_dxgrip.visualization": 6,
     "drake_dxgrip.execution": 6,
+    "drake_dxgrip.planned_exploration": 6,
     "drake_dxgrip.pipeline": 6,
     "drake_dxgrip.sweep": 6,
     "drake_dxgrip.non_grasping": 6,
