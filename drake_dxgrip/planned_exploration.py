@@ -62,7 +62,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_dxgrip.errors import ExplorationError, PlanningError, ReconstructionError
 from drake_dxgrip.geometry.lattice import fibonacci_directions
-from drake_dxgrip.geometry.surfaces import Ellipsoid, Sphere
+from drake_dxgrip.geometry.rotations import exp_so3_many
+from drake_dxgrip.geometry.surfaces import Sphere
 from drake_dxgrip.gripper import dxgrip_geometry, separation_and_offset
 from drake_dxgrip.pad_mapping import map_plan, time_scale
 from drake_dxgrip.reconstruction import check_regularization
@@ -130,18 +131,6 @@ ESTIMATE_WAIT = 0.01
 STOP_COST = 0.5
 
 
-def _rotations(w: np.ndarray) -> np.ndarray:
-    """``exp([w])`` (k, 3, 3) of rotation vectors ``w`` (k, 3) (Rodrigues)."""
-    angle = np.linalg.norm(w, axis=1)
-    safe = np.where(angle > 0.0, angle, 1.0)
-    k = w / safe[:, None]
-    K = np.zeros((len(w), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
-    a = angle[:, None, None]
-    return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
-
-
 @dataclass(frozen=True)
 class QuadricModel:
     """The surface the gait predicts and maps its rolls on: the centred ellipsoid
@@ -185,16 +174,6 @@ class QuadricModel:
         Bn = n_E @ self.B
         return Bn / np.sqrt(np.einsum("ki,ki->k", n_E, Bn))[:, None]
 
-    def surface(self):
-        """``(surface, R_EQ)``: the ellipsoid (or sphere) in its principal frame Q, and Q's
-        orientation in E."""
-        eigenvalues, V = np.linalg.eigh(self.B)
-        if np.ptp(eigenvalues) <= 1e-12 * eigenvalues.max():
-            return Sphere(float(np.sqrt(eigenvalues.mean()))), np.eye(3)
-        if np.linalg.det(V) < 0:
-            V[:, 0] = -V[:, 0]
-        return Ellipsoid(*np.sqrt(eigenvalues)), V
-
     def scaled_to(self, n_E: np.ndarray, height: float) -> QuadricModel:
         """The model scaled about E's origin so that its support at the normal ``n_E`` (3,)
         (the origin's height above a plane it rests on with that normal) is ``height`` m."""
@@ -226,7 +205,7 @@ def predicted_rolls(model: QuadricModel, R_LE: np.ndarray, s: np.ndarray,
     R = np.repeat(np.asarray(R_LE, float)[None], k, axis=0)
     out = [R]
     for _ in range(steps):
-        R = _rotations(rate(_rotations(0.5 * rate(R)) @ R)) @ R
+        R = exp_so3_many(rate(exp_so3_many(0.5 * rate(R)) @ R)) @ R
         out.append(R)
     return np.stack(out, axis=1)
 

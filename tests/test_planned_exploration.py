@@ -65,8 +65,7 @@ def test_the_model_is_the_ellipsoid_through_the_samples_or_the_grasp_sphere():
     B = R @ np.diag(axes**2) @ R.T
     points = pe.QuadricModel(B).contact_points(fibonacci_directions(500))
     model = pe.QuadricModel.from_points(points, 0.022)
-    surface, R_EQ = model.surface()
-    np.testing.assert_allclose(np.sort(surface.semi_axes), np.sort(axes), rtol=0.02)
+    np.testing.assert_allclose(np.sqrt(np.linalg.eigvalsh(model.B)), np.sort(axes), rtol=0.02)
     np.testing.assert_allclose(pe.QuadricModel.from_points(points[:50], 0.022).B,
                                0.022**2 * np.eye(3))
     long = np.column_stack([points[:, :2], 3.0 * points[:, 2:]])  # beyond twice 22 mm

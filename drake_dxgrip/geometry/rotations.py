@@ -40,3 +40,14 @@ def exp_so3(w, dt: float) -> np.ndarray:
     K = skew(np.asarray(w) / np.linalg.norm(w))
     return np.eye(3) + np.sin(theta) * K + (1.0 - np.cos(theta)) * K @ K
 
+
+def exp_so3_many(w) -> np.ndarray:
+    """``exp([w_k]x)`` (k, 3, 3) of rotation vectors ``w`` (k, 3) (Rodrigues, vectorised)."""
+    w = np.asarray(w, dtype=float)
+    angle = np.linalg.norm(w, axis=1)
+    k = w / np.where(angle > 0.0, angle, 1.0)[:, None]
+    K = np.zeros((len(w), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
+    a = angle[:, None, None]
+    return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
