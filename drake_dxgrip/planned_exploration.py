@@ -61,6 +61,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_dxgrip.errors import ExplorationError, PlanningError, ReconstructionError
+from drake_dxgrip.execution import _relative_spin, _Rz, add_commanded_station
 from drake_dxgrip.geometry.lattice import fibonacci_directions
 from drake_dxgrip.geometry.rotations import exp_so3_many
 from drake_dxgrip.geometry.surfaces import Sphere
@@ -345,8 +346,6 @@ def run_planned_exploration(scenario, *, duration: float | None = None, meshcat=
     regularization = check_regularization(e.regularization)
     grasp = check_grasp_can_form(scenario)
     recorder = SampleRecorder()
-    from drake_dxgrip.execution import _relative_spin, add_commanded_station
-
     builder = DiagramBuilder()
     station, source = add_commanded_station(builder, scenario, meshcat)
     plant = station.GetSubsystemByName("plant")
@@ -485,7 +484,3 @@ def run_planned_exploration(scenario, *, duration: float | None = None, meshcat=
     result.planned_moves = moves
     result.planning_time = planning
     return result
-
-
-def _Rz(phi):
-    return RotationMatrix.MakeZRotation(phi)
