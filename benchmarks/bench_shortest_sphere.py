@@ -100,22 +100,25 @@ def shortest_tilt(tilt_deg, rho_mm, *, nodes, seed, closed=True, radius_mm=RADIU
     p = prog.NewContinuousVariables(nodes + 1, 2, "p")
     q = prog.NewContinuousVariables(nodes + 1, 4, "q")
     v = prog.NewContinuousVariables(nodes, 2, "v")
-    prog.AddBoundingBoxConstraint(0.0, 0.0, p[0])
-    if closed:
-        prog.AddBoundingBoxConstraint(0.0, 0.0, p[nodes])
-    prog.AddBoundingBoxConstraint([1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], q[0])
-    for i in range(nodes):
-        prog.AddLinearEqualityConstraint(p[i + 1] - p[i] - v[i], np.zeros(2))
-        omega = np.array([-v[i][1], v[i][0], 0.0]) / radius_mm
-        dq = 0.5 * _qmul(np.concatenate([[0.0], omega]), 0.5 * (q[i] + q[i + 1]))
-        for k in range(4):
-            prog.AddConstraint(q[i + 1][k] - q[i][k] - dq[k] == 0)
-        if np.isfinite(rho_mm):
-            prog.AddConstraint(p[i + 1].dot(p[i + 1]) <= rho_mm ** 2)
-        prog.AddQuadraticCost(nodes * v[i].dot(v[i]))
-    down = _down_in_object(q[nodes])
-    for k in range(3):
-        prog.AddConstraint(down[k] - target[k] == 0)
+    # numpy flags "invalid value" on its object arrays of symbolic variables (no number is
+    # computed here): the flag is noise while the program is built.
+    with np.errstate(invalid="ignore"):
+        prog.AddBoundingBoxConstraint(0.0, 0.0, p[0])
+        if closed:
+            prog.AddBoundingBoxConstraint(0.0, 0.0, p[nodes])
+        prog.AddBoundingBoxConstraint([1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], q[0])
+        for i in range(nodes):
+            prog.AddLinearEqualityConstraint(p[i + 1] - p[i] - v[i], np.zeros(2))
+            omega = np.array([-v[i][1], v[i][0], 0.0]) / radius_mm
+            dq = 0.5 * _qmul(np.concatenate([[0.0], omega]), 0.5 * (q[i] + q[i + 1]))
+            for k in range(4):
+                prog.AddConstraint(q[i + 1][k] - q[i][k] - dq[k] == 0)
+            if np.isfinite(rho_mm):
+                prog.AddConstraint(p[i + 1].dot(p[i + 1]) <= rho_mm ** 2)
+            prog.AddQuadraticCost(nodes * v[i].dot(v[i]))
+        down = _down_in_object(q[nodes])
+        for k in range(3):
+            prog.AddConstraint(down[k] - target[k] == 0)
     rng = np.random.default_rng(seed)
     p0, v0, q0 = _initial_guess(rng, nodes, radius_mm, rho_mm, closed)
     prog.SetInitialGuess(p, p0)
