@@ -1,7 +1,7 @@
 """Plans executed by DxGrip-II open loop (drake_dxgrip.execution): how far from the goal, and why.
 
     python benchmarks/bench_execute.py [--workers N] [--random N] [--seed S] [--quick]
-                                       [--free-turn] [--closed-loop MODE]
+                                       [--free-turn] [--closed-loop MODE] [--spheres N]
 
 One table.  Rows:
 
@@ -24,6 +24,11 @@ preparation excluded).  Runs go ``--workers`` at a time (default 2), so the real
 rates are those of runs side by side.  ``--quick`` runs the first two rows only.
 ``--free-turn`` runs every case with ``execution: {free_turn: true}`` (the planner free in the
 turn about the pad normal).
+
+``--spheres N`` runs instead ``N`` seeded random goals on ``execute_sphere``'s sphere (a tilt
+of 30-120 deg about a random horizontal axis and any turn about the pad normal) and its own
+goal, each planned by the transcription planner (the scenario's) and by the direct planner,
+side by side in one pool: the motion times, their ratio, and the errors.
 
 ``--closed-loop mocap`` runs every case twice, open loop and closed on the measured pose
 (``execution.closed_loop``), side by side in one pool, and adds rows with a deliberately wrong
@@ -56,6 +61,11 @@ def _case(args):
     return label, result.to_dict(), "", time.perf_counter() - t0
 
 
+def _lost(d) -> str:
+    return ("" if d["grasp_lost_at_s"] is None
+            else f"  grasp lost at {d['grasp_lost_at_s']:.1f} s")
+
+
 def _closed_columns(d, error, wall) -> str:
     if d is None:
         return f" | {error}"
@@ -68,19 +78,60 @@ def _closed_columns(d, error, wall) -> str:
             + (f" ({failed[0][:60]})" if failed else ""))
 
 
-def _random_goals(n, seed):
+def _random_goals(n, seed, tilt_deg=(5.0, 30.0)):
     rng = np.random.default_rng(seed)
     from pydrake.math import RollPitchYaw, RotationMatrix
 
     goals = []
     for _ in range(n):
         axis = rng.uniform(0.0, 2.0 * np.pi)
-        tilt = np.radians(rng.uniform(5.0, 30.0))
+        tilt = np.radians(rng.uniform(*tilt_deg))
         yaw = rng.uniform(-np.pi, np.pi)
         R = (RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeZRotation(axis)
              @ RotationMatrix.MakeXRotation(tilt) @ RotationMatrix.MakeZRotation(-axis))
         goals.append(np.degrees(RollPitchYaw(R).vector()).round(2).tolist())
     return goals
+
+
+def _spheres(args) -> int:
+    # execute_sphere's goal and random ones, by both planners side by side.
+    goals = [[120.0, 0.0, 0.0]] + _random_goals(args.spheres, args.seed, (30.0, 120.0))
+    direct = "execution: {planner: {method: direct}}"
+    runs = []
+    for i, g in enumerate(goals):
+        label = "execute_sphere " if i == 0 else f"random {i - 1} "
+        text = "execution: {goal_rpy_deg: " + str(list(g)) + "}"
+        runs += [(label + str(g), "execute_sphere", text),
+                 (label + str(g) + " direct", "execute_sphere", [text, direct])]
+    t0 = time.perf_counter()
+    with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
+        rows = pool.map(_case, runs, chunksize=1)
+    print(f"{'goal (rpy deg)':<40} {'planner':<13} {'angle':>6} {'contact':>7} {'rolled':>6} "
+          f"{'moves':>5} {'rel spin':>8} {'motion':>6} {'plan':>5} {'prep':>5} {'rt':>5}")
+    print(f"{'':<40} {'':<13} {'deg':>6} {'mm':>7} {'m':>6} {'':>5} {'rad':>8} {'s':>6} "
+          f"{'s':>5} {'s':>5} {'x':>5}")
+    ratios, motions, fails = [], {"transcription": [], "direct": []}, []
+    for (label, d, error, _), (_, dd, derror, _) in zip(rows[::2], rows[1::2]):
+        for name, r, e in (("transcription", d, error), ("direct", dd, derror)):
+            if r is None:
+                print(f"{label:<40} {name:<13} {e}")
+                fails.append(label)
+                continue
+            motions[name].append(r["motion_time_s"])
+            print(f"{label:<40} {name:<13} {r['error']['angle_deg']:6.2f} "
+                  f"{r['error']['contact_m'] * 1e3:7.2f} {r['plan']['rolling_length_m']:6.3f} "
+                  f"{r['plan']['moves']:5d} {r['relative_spin_rad']:8.2f} "
+                  f"{r['motion_time_s']:6.1f} {r['plan']['planning_time_s']:5.1f} "
+                  f"{r['preparation_time_s']:5.1f} {r['realtime_rate']:5.2f}{_lost(r)}")
+        if d is not None and dd is not None:
+            ratios.append(d["motion_time_s"] / dd["motion_time_s"])
+    if ratios:
+        t, dm = motions["transcription"], motions["direct"]
+        print(f"\nmotion time, transcription: median {np.median(t):.1f} s, worst "
+              f"{max(t):.1f} s; direct: median {np.median(dm):.1f} s, worst {max(dm):.1f} s; "
+              f"ratio median {np.median(ratios):.2f}, worst {max(ratios):.2f} over "
+              f"{len(ratios)} goals; {time.perf_counter() - t0:.0f} s in all")
+    return 1 if fails else 0
 
 
 def main(argv=None) -> int:
@@ -94,7 +145,11 @@ def main(argv=None) -> int:
     parser.add_argument("--closed-loop", metavar="MODE",
                         help="every case also closed loop (execution.closed_loop.mode), "
                              "plus wrong-model rows")
+    parser.add_argument("--spheres", type=int, metavar="N",
+                        help="N random sphere goals, transcription against direct planner")
     args = parser.parse_args(argv)
+    if args.spheres:
+        return _spheres(args)
 
     def goal(rpy, extra=""):
         return "execution: {goal_rpy_deg: " + str(list(rpy)) + "}" + extra
@@ -165,14 +220,12 @@ def main(argv=None) -> int:
         if d is None:
             print(f"{label:<34} {error}")
             continue
-        lost = ("" if d["grasp_lost_at_s"] is None
-                else f"  grasp lost at {d['grasp_lost_at_s']:.1f} s")
         print(f"{label:<34} {d['error']['angle_deg']:7.2f} {d['error']['contact_m'] * 1e3:8.2f} "
               f"{d['plan']['rolling_length_m']:7.3f} {d['relative_spin_rad']:8.2f} "
               f"{d['lower_pad_turning_rad']:6.1f} {d['motion_time_s']:7.1f} "
               f"{d['plan']['planning_time_s']:6.1f} {d['preparation_time_s']:6.1f} "
               f"{d['realtime_rate']:5.2f}"
-              + (_closed_columns(*closed[label]) if args.closed_loop else "") + lost)
+              + (_closed_columns(*closed[label]) if args.closed_loop else "") + _lost(d))
         if not label.startswith(" "):
             angles.append(d["error"]["angle_deg"])
         if args.closed_loop and closed[label][0] is not None:

@@ -47,15 +47,9 @@ import time
 
 import numpy as np
 
+from drake_dxgrip.geometry.rotations import quaternion_product
+
 RADIUS_MM = 22.0
-
-
-def _qmul(a, b):
-    return np.array([
-        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]])
 
 
 def _down_in_object(q):
@@ -81,8 +75,8 @@ def _initial_guess(rng, nodes, radius, rho, closed):
         w = np.array([-vi[1], vi[0], 0.0]) / radius
         angle_i = np.linalg.norm(w)
         axis = w / max(angle_i, 1e-12)
-        q[i + 1] = _qmul(np.concatenate([[np.cos(angle_i / 2)], np.sin(angle_i / 2) * axis]),
-                         q[i])
+        step = np.concatenate([[np.cos(angle_i / 2)], np.sin(angle_i / 2) * axis])
+        q[i + 1] = quaternion_product(step, q[i])
     return p, v, q
 
 
@@ -110,7 +104,7 @@ def shortest_tilt(tilt_deg, rho_mm, *, nodes, seed, closed=True, radius_mm=RADIU
         for i in range(nodes):
             prog.AddLinearEqualityConstraint(p[i + 1] - p[i] - v[i], np.zeros(2))
             omega = np.array([-v[i][1], v[i][0], 0.0]) / radius_mm
-            dq = 0.5 * _qmul(np.concatenate([[0.0], omega]), 0.5 * (q[i] + q[i + 1]))
+            dq = 0.5 * quaternion_product(np.concatenate([[0.0], omega]), 0.5 * (q[i] + q[i + 1]))
             for k in range(4):
                 prog.AddConstraint(q[i + 1][k] - q[i][k] - dq[k] == 0)
             if np.isfinite(rho_mm):

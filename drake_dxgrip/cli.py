@@ -184,7 +184,8 @@ def _plan(args) -> int:
     if args.json:
         print(json_text(summary))
     else:
-        how = ("direct" if plan.method == "direct" else f"bound {plan.move_bound}")
+        how = (plan.method if plan.method in ("direct", "transcription")
+               else f"bound {plan.move_bound}")
         print(f"planned in {plan.planning_time_s:.2f} s: {plan.moves} moves ({how}), "
               f"{plan.rolling_length_m:.3f} m of rolling (lower bound "
               f"{plan.lower_bound_m:.3f} m{shortened}); final error "

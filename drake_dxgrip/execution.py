@@ -52,6 +52,7 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
 from drake_dxgrip.errors import ExecutionError, PlanningError, ScenarioError
 from drake_dxgrip.geometry.rotations import exp_so3
+from drake_dxgrip.geometry.surfaces import Sphere
 from drake_dxgrip.gripper import dxgrip_geometry, separation_and_offset
 from drake_dxgrip.objects import object_surface
 from drake_dxgrip.pad_mapping import (
@@ -427,7 +428,8 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
     ------
     ScenarioError
         An object without an analytic surface (the planner needs one), ``turn_free`` with
-        an object not symmetric about its centre, or a grasp that cannot form (before
+        an object not symmetric about its centre, the transcription planner with an object
+        that is not a sphere, or a grasp that cannot form (before
         simulating).
     ExecutionError
         No grasp to execute from (after the settling).
@@ -446,6 +448,11 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
         raise ScenarioError(f"scenario field 'execution.turn_free' needs an object symmetric "
                             f"about its centre (sphere: or ellipsoid:), got "
                             f"{scenario.object!r}")
+    if x.planner.method == "transcription" and not isinstance(surface, Sphere):
+        raise ScenarioError(f"scenario field 'execution.planner.method' 'transcription' plans "
+                            f"spheres only (drake_dxgrip.planners.transcription); the surface "
+                            f"planned on is {surface!r} (object {scenario.object!r}): use "
+                            "'direct'")
     start = check_grasp_can_form(scenario)
 
     builder = DiagramBuilder()
@@ -513,7 +520,7 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
 
     def plan_and_map(X_LO_start, commands, position_tolerance, angle_tolerance,
                      free_turn=x.free_turn, upper_pad_radius=x.upper_pad_radius,
-                     final_turn_room=True, contact_budget=None):
+                     final_turn_room=True, contact_budget=None, planner=x.planner):
         # A plan from X_LO_start (in L at the lower pad's commanded angle) to the goal, mapped
         # from the commands (offset, upper pad, lower pad) the gripper holds, and timed.
         # contact_budget (m; corrections with the turn free only): the straight roll that sets
@@ -533,7 +540,8 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
         X_LO_goal = resting_pose(surface, c_L_goal, R_LO_goal)
         gripper = None
         if x.turn_free:  # no hole about the lower pad's axis: with one (2 mm), the direct
-            # planner solved 0 of 11 pieces of execute_sphere; the mapping turns there
+            # planner solved 0 of 11 pieces of execute_sphere, and the transcription's steps
+            # cut across it between their nodes; the mapping turns there
             gripper = turn_free_constraints(
                 surface, X_LO_start, _Rz(-phi0).matrix()[:2, :2] @ [offset0, 0.0],
                 rho_max=TURN_FREE_MARGIN * x.upper_pad_radius,
@@ -544,7 +552,7 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
             plan = plan_rolling(surface, X_LO_start, X_LO_goal, obstacles,
                                 position_tolerance=position_tolerance,
                                 angle_tolerance=angle_tolerance,
-                                settings=x.planner, state_constraints=gripper,
+                                settings=planner, state_constraints=gripper,
                                 free_goal_yaw=free_turn)
         if free_turn:
             phi_goal = best_lower_pad_angle(plan.predicted_final_pose.rotation().matrix(),
@@ -557,7 +565,7 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
 
     # A goal at the pad's centre stays there when the lower pad turns (free_turn's condition).
     centred = bool(np.hypot(*goal_contact) <= x.position_tolerance
-                   and x.planner.method == "direct")
+                   and cl.planner.method in ("direct", "transcription"))
     wall = time.perf_counter()
     preparation = 0.0
     segments: list[_Segment] = []
@@ -667,7 +675,8 @@ def run_execution(scenario: StationScenario, meshcat=None, *, progress=None,
                     final_turn_room=False,
                     contact_budget=(CORRECTION_CONTACT_BUDGET * cl.position_tolerance
                                     if cl.free_turn and centred and not x.turn_free
-                                    else None))
+                                    else None),
+                    planner=cl.planner)
             except PlanningError as exc:  # keep what was executed, say why it stopped
                 preparation += time.perf_counter() - began
                 replans.append({**event, "replanned": False, "failed": str(exc)})

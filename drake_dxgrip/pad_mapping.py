@@ -558,9 +558,18 @@ def turn_free_constraints(surface, X_LO_start, c_U0, *, rho_max: float, d_min: f
     - ``"upper contact in its pad"``: ``rho_max - |c - (c0 + q0 - c_U0)|``;
     - ``"offset within reach"``: ``d_max - |c_U0 + 2 (p - p0)|``;
     - ``"offset off the lower pad's axis"``: ``|c_U0 + 2 (p - p0)| - d_min``.
+
+    For a sphere (``p`` above ``c``) they are disks of the lower contact, returned as
+    :class:`~drake_dxgrip.planners.transcription.ContactDisks` (the offset's values halved),
+    which the transcription planner also takes.
     """
+    from drake_dxgrip.geometry import Sphere
+
     if not centrally_symmetric(surface):
         return None
+    if isinstance(surface, Sphere):  # the centre above the contact: disks of the contact
+        return _turn_free_disks(surface, X_LO_start, c_U0, rho_max=rho_max, d_min=d_min,
+                                d_max=d_max)
     R0 = X_LO_start.rotation().matrix()
     p0 = X_LO_start.translation()
     c0 = p0 + R0 @ surface.support_point(-(R0.T @ _Z))
@@ -580,6 +589,24 @@ def turn_free_constraints(surface, X_LO_start, c_U0, *, rho_max: float, d_min: f
         return names, np.column_stack(values)
 
     return constraints
+
+
+def _turn_free_disks(surface, X_LO_start, c_U0, *, rho_max, d_min, d_max):
+    """:func:`turn_free_constraints` for a sphere, as disks of the lower contact ``c``: its
+    centre is above ``c`` and the upper contact above that, so ``k_rho = 2 c0 - c_U0`` and
+    ``|c_U0 + 2 (c - c0)| = 2 |c - (c0 - c_U0 / 2)|``.  The same constraints (the offset's
+    values halved, in metres of contact), from the callable
+    :class:`~drake_dxgrip.planners.transcription.ContactDisks`, which the transcription
+    planner also takes into its program."""
+    from drake_dxgrip.planners.transcription import ContactDisks
+
+    c0 = np.asarray(X_LO_start.translation(), float)[:2]
+    c_U0 = np.asarray(c_U0, float)
+    disks = [("upper contact in its pad", 2.0 * c0 - c_U0, rho_max, True),
+             ("offset within reach", c0 - 0.5 * c_U0, 0.5 * d_max, True)]
+    if d_min > 0.0:
+        disks.append(("offset off the lower pad's axis", c0 - 0.5 * c_U0, 0.5 * d_min, False))
+    return ContactDisks(disks)
 
 
 def _upper_pad_centres(t, q, v_q, Omega, c_U0):

@@ -141,6 +141,14 @@ EXPLORATION_GAITS = ("figure_eight", "planned")
 CLOSED_LOOP_MODES = ("off", "mocap", "estimate")
 
 
+def _execution_planner() -> PlannerSpec:
+    # The default planner of plans and corrections: the direct one, its shortening stage
+    # stopped after 40 steps (about 10 s here), so that a scenario plans the same on every
+    # machine; the time limit is only a backstop.
+    return PlannerSpec(method="direct", time_limit=120.0, optimisation_time_limit=60.0,
+                       optimisation_steps=40)
+
+
 @dataclass
 class ClosedLoopSpec:
     """Closing the loop of ``dxgrip execute`` on the measured pose (drake_dxgrip.execution):
@@ -171,6 +179,12 @@ class ClosedLoopSpec:
     # Plan the corrections with the turn about the pad normal left free (the lower pad's final
     # turn takes it; execution.free_turn), where the goal contact is at the pad's centre.
     free_turn: bool = True
+    # The planner of the corrections (drake_dxgrip.planners.scenario.PlannerSpec), the
+    # direct one by default whatever execution.planner is: on execute_sphere, corrections by
+    # the transcription planner rolled 22-32 mm each (its loops must end on the goal contact
+    # exactly) and left it 1.2 deg off after six, where the direct planner's corrections,
+    # handed to one straight roll when it suffices, end within the tolerance.
+    planner: PlannerSpec = field(default_factory=_execution_planner)
 
 
 @dataclass
@@ -210,7 +224,12 @@ class ExecutionSpec:
     # of the plan; near the lower pad's axis the mapping still turns).  Measured on execute
     # and execute_sphere: the upper pad's turn relative to the object falls from 13.9 / 34.1
     # to 2.8 / 3.7 rad, but the plans are longer (0.94 m against 0.78 / 0.71 m) and end no
-    # closer (13.7 / 22.7 deg against 8.8 / 20.4 deg), so it is off by default.
+    # closer (13.7 / 22.7 deg against 8.8 / 20.4 deg), so it is off by default.  With the
+    # transcription planner (spheres: the constraints are then disks of the contact, in its
+    # program; SNOPT's default optimality tolerance) execute_sphere's plan was 0.95 m, found in
+    # 160 s (no start was feasible with 60 steps, so it took 120), its motion 29.7 s with
+    # 3.4 rad of turns, 13.7 deg off; without turn_free 0.57 m in 19 s, 21.9 s of motion,
+    # 31.7 rad, 18.6 deg (one run each).
     turn_free: bool = False
     # Let the planner end the rolling at any turn about the pad normal (the final turn of the
     # lower pad takes whatever is left; planners.direct, free_goal_yaw), for goals at the pad's
@@ -229,9 +248,7 @@ class ExecutionSpec:
     # The planner (drake_dxgrip.planners.scenario.PlannerSpec: method "direct" plans in a
     # pad-sized workspace).  The shortening stage stops after 40 steps (about 10 s here), so
     # that a scenario plans the same on every machine; the time limit is only a backstop.
-    planner: PlannerSpec = field(default_factory=lambda: PlannerSpec(
-        method="direct", time_limit=120.0, optimisation_time_limit=60.0,
-        optimisation_steps=40))
+    planner: PlannerSpec = field(default_factory=lambda: _execution_planner())
     closed_loop: ClosedLoopSpec = field(default_factory=ClosedLoopSpec)
 
 
@@ -468,6 +485,7 @@ def validate_station_scenario(s: StationScenario) -> None:
         raise ScenarioError(f"scenario field 'execution.rolling_surface' must be 'penetrated' "
                             f"or 'nominal', got {x.rolling_surface!r}")
     validate_planner_spec(x.planner, "execution.planner")
+    validate_planner_spec(x.closed_loop.planner, "execution.closed_loop.planner")
     cl = x.closed_loop
     if cl.mode not in CLOSED_LOOP_MODES:
         raise ScenarioError(f"scenario field 'execution.closed_loop.mode' must be one of "
@@ -488,15 +506,17 @@ def validate_station_scenario(s: StationScenario) -> None:
     if not (isinstance(cl.max_replans, int) and cl.max_replans >= 0):
         raise ScenarioError(f"scenario field 'execution.closed_loop.max_replans' must be a "
                             f"whole number >= 0, got {cl.max_replans!r}")
-    if x.turn_free and x.planner.method != "direct":
-        raise ScenarioError(f"scenario field 'execution.turn_free' needs execution.planner."
-                            f"method 'direct' (its constraints are on every planned state; "
-                            f"the local-local planner's loops cannot take them), got "
-                            f"{x.planner.method!r}")
+    for where, planner in (("execution.planner", x.planner),
+                           ("execution.closed_loop.planner", x.closed_loop.planner)):
+        if x.turn_free and planner.method not in ("direct", "transcription"):
+            raise ScenarioError(f"scenario field 'execution.turn_free' needs {where}.method "
+                                f"'direct' or 'transcription' (its constraints are on every "
+                                f"planned state; the local-local planner's loops cannot take "
+                                f"them), got {planner.method!r}")
     radius = float(np.hypot(*x.goal_contact))
-    if x.free_turn and x.planner.method != "direct":
+    if x.free_turn and x.planner.method not in ("direct", "transcription"):
         raise ScenarioError(f"scenario field 'execution.free_turn' needs execution.planner."
-                            f"method 'direct', got {x.planner.method!r}")
+                            f"method 'direct' or 'transcription', got {x.planner.method!r}")
     if x.free_turn and radius > x.position_tolerance:
         raise ScenarioError(
             f"scenario field 'execution.free_turn' needs the goal contact at the pad's centre "

@@ -137,7 +137,8 @@ def _joined(surface, obstacles, shape, states, solved, state_constraints=None,
 
 
 def _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
-                  angle_tolerance, state_constraints=None, free_yaw=False):
+                  angle_tolerance, state_constraints=None, free_yaw=False,
+                  what="the direct plan"):
     """Step 3 of the module docstring: roll ``path`` from ``start`` (adaptive, 1e-10) and
     check every sample and the end (:func:`~planners.rolling_planner._pose_error`); returns
     ``(X_final, position error m, angle error rad)`` or raises PlanningError."""
@@ -149,21 +150,21 @@ def _check_rolled(surface, obstacles, start, path, X_goal, position_tolerance,
         if not obstacles.is_free_Rp(R[i], p[i], rolled.x[i]):
             X = RigidTransform(RotationMatrix(R[i]), p[i])
             raise PlanningError(
-                "the direct plan, rolled from the start, leaves free space: " +
+                f"{what}, rolled from the start, leaves free space: " +
                 obstacles.describe_penetrations(
                     f"its pose at {rolled.s[i]:.4g} m of rolling (contact "
                     f"{np.round(rolled.x[i], 4).tolist()} m)",
                     obstacles.penetrations(X, rolled.x[i])))
     if state_constraints is not None:
         why = violated_state_constraints(state_constraints, R, p, rolled.x,
-                                         "the direct plan, rolled from the start,")
+                                         f"{what}, rolled from the start,")
         if why:
             raise PlanningError(why)
     X_final = rolled.X_PO
     pos_err, ang_err = _pose_error(surface, X_final, X_goal, free_yaw)
     if pos_err > position_tolerance or ang_err > angle_tolerance:
         raise PlanningError(
-            f"the direct plan, rolled from the start, ends {pos_err * 1e3:.3g} mm and "
+            f"{what}, rolled from the start, ends {pos_err * 1e3:.3g} mm and "
             f"{np.rad2deg(ang_err):.3g} deg{' of tilt' if free_yaw else ''} from the goal, "
             "outside the tolerance "
             f"({position_tolerance * 1e3:.3g} mm, {np.rad2deg(angle_tolerance):.3g} deg)")

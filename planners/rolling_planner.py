@@ -69,6 +69,8 @@ class PlannerSettings(PlannerSpec):
     max_shrink: int = 4
     #: Integration tolerance used to roll and check each piece.
     rtol: float = 1e-8
+    #: Straight steps of a transcribed plan (method "transcription").
+    transcription_nodes: int = 60
 
 
 @dataclass
@@ -330,6 +332,14 @@ def plan_rolling(
     budget = PlannerSettings() if settings is None else settings
     tuning = budget if isinstance(budget, PlannerSettings) else PlannerSettings()
     t0 = time.perf_counter()
+    if budget.method == "transcription":
+        from drake_dxgrip.planners.transcription import plan_transcription
+
+        return plan_transcription(surface, X_PO_start, X_PO_goal, obstacles,
+                                  position_tolerance=position_tolerance,
+                                  angle_tolerance=angle_tolerance, settings=budget,
+                                  progress=progress, state_constraints=state_constraints,
+                                  free_goal_yaw=free_goal_yaw)
     if budget.method == "direct":
         from drake_dxgrip.planners.direct import plan_direct
 

@@ -77,7 +77,7 @@ PLANNABLE_KINDS = ("sphere", "ellipsoid", "harmonics")
 RENAMED_KEYS = {"planner.time_limit_s": "planner.time_limit"}
 
 #: The planner's methods (PlannerSpec.method).
-PLANNER_METHODS = ("local_local", "direct")
+PLANNER_METHODS = ("local_local", "direct", "transcription")
 #: What a plan is optimised for (PlannerSpec.objective).
 PLANNER_OBJECTIVES = ("shortest", "feasible")
 
@@ -191,13 +191,17 @@ class PlannerSpec:
     # for directly by least squares under the rolling constraint, all pieces at once, then
     # shortened: drake_dxgrip.planners.direct).  It is far shorter (the paper's corridor:
     # 11 m against 126 m) in more time (about 20 s against 2 s), and it plans in a pad-sized
-    # workspace where the local-local planner fails; it has no a-priori bound.
+    # workspace where the local-local planner fails; it has no a-priori bound.  Or
+    # "transcription", for spheres in a workspace disk only: the whole plan as one nonlinear
+    # program (drake_dxgrip.planners.transcription: even steps along a smooth curve, which the
+    # gripper times much faster than the direct planner's polylines).
     method: str = "local_local"
 
     # What the plan is optimised for once a feasible one is found: "shortest" (the least
     # rolling: the shortening stage of drake_dxgrip.planners.direct, within
-    # optimisation_time_limit) or "feasible" (the first feasible plan, as found).  Default:
-    # "shortest" for method "direct"; "feasible" for "local_local", whose plans (chains of
+    # optimisation_time_limit; for "transcription" the shortest of its starts) or "feasible"
+    # (the first feasible plan, as found).  Default: "shortest" for methods "direct" and
+    # "transcription"; "feasible" for "local_local", whose plans (chains of
     # thousands of quantised loops) the shortening stage does not take ("shortest" with
     # "local_local" is refused).
     objective: str | None = None
@@ -215,7 +219,7 @@ class PlannerSpec:
         """``objective``, or its default for the method."""
         if self.objective is not None:
             return self.objective
-        return "shortest" if self.method == "direct" else "feasible"
+        return "shortest" if self.method in ("direct", "transcription") else "feasible"
 
     # Deprecated attribute name (the loader renames the YAML key).
     time_limit_s = renamed_attribute("PlannerSpec", "time_limit_s", "time_limit")
@@ -508,11 +512,11 @@ def validate_planner_spec(p: PlannerSpec, where: str = "planner") -> None:
         raise ScenarioError(
             f"scenario field '{where}.objective' must be one of {list(PLANNER_OBJECTIVES)}, "
             f"got {p.objective!r}")
-    if p.objective == "shortest" and p.method != "direct":
+    if p.objective == "shortest" and p.method not in ("direct", "transcription"):
         raise ScenarioError(
             f"scenario field '{where}.objective' is 'shortest' but '{where}.method' is "
-            f"{p.method!r}: only method 'direct' has a shortening stage (use "
-            "method: direct, or objective: feasible)")
+            f"{p.method!r}: only methods 'direct' and 'transcription' shorten "
+            "their plans (use one of them, or objective: feasible)")
     if not (_finite(p.optimisation_time_limit)
             and p.optimisation_time_limit >= 0.0):
         raise ScenarioError(

@@ -99,7 +99,10 @@ OneOfEverything:
     closed_loop: {mode: mocap, position_noise: 0.0003, angle_noise_deg: 0.3, seed: 4,
                   contacts: exact,
                   position_tolerance: 0.0007, angle_tolerance_deg: 0.7, max_replans: 3,
-                  free_turn: false}
+                  free_turn: false,
+                  planner: {time_limit: 50.0, seed: 2, max_moves: 9000, method: local_local,
+                            objective: feasible, optimisation_time_limit: 4.0,
+                            optimisation_steps: 20}}
 
 # Every field of the conveyor (paper mode C: a run of another kind, which OneOfEverything's
 # grasp cannot hold) set to a value other than its default, on a station that mode C accepts.

@@ -134,7 +134,8 @@ def test_a_free_turn_needs_the_goal_at_the_pad_centre_and_the_direct_planner():
         load_named_station_scenario("execute", "execution: {free_turn: true, "
                                                "goal_contact: [0.003, 0.0]}")
     with pytest.raises(ScenarioError, match=r"execution.free_turn' needs execution.planner."
-                                            r"method 'direct', got 'local_local'"):
+                                            r"method 'direct' or 'transcription', got "
+                                            r"'local_local'"):
         load_named_station_scenario("execute", "execution: {free_turn: true, planner: "
                                                "{method: local_local, objective: feasible}}")
 

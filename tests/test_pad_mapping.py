@@ -220,6 +220,26 @@ def test_long_plans_get_turns_that_keep_the_upper_contact_on_its_pad(shape, seed
     assert np.abs(np.diff(theta)).sum() > 0.5  # it had to turn (0.81-9.0 rad)
 
 
+def _check_turn_free_values(surface, X_LO, traj, offset_scale):
+    # turn_free_constraints' values along a mapped trajectory against the mapping's own
+    # upper contact and offset (the offset's values scaled by offset_scale); returns them.
+    from drake_dxgrip.pad_mapping import turn_free_constraints
+
+    constraints = turn_free_constraints(surface, X_LO, traj.upper_pad_centre_L[0],
+                                        rho_max=0.018, d_min=0.001, d_max=0.028)
+    kin = traj.kinematics
+    names, values = constraints(kin.R_LO, kin.p_LO, kin.c_L[:, :2])
+    assert names == ["upper contact in its pad", "offset within reach",
+                     "offset off the lower pad's axis"]
+    rho = np.linalg.norm(traj.contact_on_upper_pad, axis=1)
+    offset = np.abs(traj.offset.vector_values(traj.times)[0])
+    assert np.abs(0.018 - values[:, 0] - rho).max() < 1e-9
+    assert np.abs(0.028 - values[:, 1] / offset_scale - offset).max() < 1e-9
+    assert np.abs(values[:, 2] / offset_scale + 0.001 - offset).max() < 1e-9
+    assert np.ptp(offset) > 0.005 and np.ptp(rho) > 0.005  # they did move
+    return constraints
+
+
 def test_turn_free_constraints_are_the_mappings_closed_form():
     # Without turns the upper pad's centre moves with the object's material point at the
     # upper contact: for an ellipsoid (symmetric about its centre) c_U = c_U0 + 2 (p - p0)
@@ -239,18 +259,20 @@ def test_turn_free_constraints_are_the_mappings_closed_form():
     theta = (traj.upper_pad.vector_values(traj.times)[0]
              - traj.lower_pad.vector_values(traj.times)[0])
     assert np.abs(np.diff(theta)).sum() < 1e-12
-    constraints = turn_free_constraints(surface, X_LO, traj.upper_pad_centre_L[0],
-                                        rho_max=0.018, d_min=0.001, d_max=0.028)
-    kin = traj.kinematics
-    names, values = constraints(kin.R_LO, kin.p_LO, kin.c_L[:, :2])
-    assert names == ["upper contact in its pad", "offset within reach",
-                     "offset off the lower pad's axis"]
-    rho = np.linalg.norm(traj.contact_on_upper_pad, axis=1)
-    offset = np.abs(traj.offset.vector_values(traj.times)[0])
-    assert np.abs(0.018 - values[:, 0] - rho).max() < 1e-9
-    assert np.abs(0.028 - values[:, 1] - offset).max() < 1e-9
-    assert np.abs(values[:, 2] + 0.001 - offset).max() < 1e-9
-    assert np.ptp(offset) > 0.005 and np.ptp(rho) > 0.005  # they did move
+    _check_turn_free_values(surface, X_LO, traj, offset_scale=1.0)
+    # A sphere's are disks of the lower contact (the transcription planner takes them into
+    # its program), the offset's values halved: the same closed form, from the mapping again.
+    from drake_dxgrip.planners.transcription import ContactDisks
+
+    from drake_dxgrip.geometry import Sphere
+
+    sphere = Sphere(0.022)
+    X_LO = resting_pose(sphere, [0.002, -0.001],
+                        RollPitchYaw(0.3, 0.2, 0.1).ToRotationMatrix().matrix())
+    traj = map_plan(sphere, X_LO, path, offset0=0.012, lower_pad0=0.3, step=1e-4,
+                    upper_pad_radius=0.1, min_offset=1e-4, max_offset=0.1)
+    assert isinstance(_check_turn_free_values(sphere, X_LO, traj, offset_scale=0.5),
+                      ContactDisks)
     # Only for objects symmetric about their centre (a degree-1 harmonic surface is a
     # sphere moved off O's origin).
     from drake_dxgrip.geometry import SphericalHarmonicSurface

@@ -259,8 +259,8 @@ MALFORMED = [
     ("planner: {method: direct, objective: quickest}",
      r"'planner.objective' must be one of \['shortest', 'feasible'\], got 'quickest'"),
     ("planner: {objective: shortest}",
-     r"'planner.objective' is 'shortest' but 'planner.method' is 'local_local': only method "
-     r"'direct' has a shortening stage"),
+     r"'planner.objective' is 'shortest' but 'planner.method' is 'local_local': only methods "
+     r"'direct' and 'transcription' shorten their plans"),
     ("planner: {method: direct, optimisation_time_limit: -1}",
      r"'planner.optimisation_time_limit' must be a number of seconds >= 0, got -1"),
 ]

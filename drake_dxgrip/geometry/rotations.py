@@ -1,5 +1,5 @@
-"""Small rotation helpers: the 2-D rotation, angle wrapping, the cross-product matrix and
-the exponential map of SO(3); angles in radians."""
+"""Small rotation helpers: the 2-D rotation, angle wrapping, the cross-product matrix, the
+exponential map of SO(3) and the quaternion product; angles in radians."""
 
 from __future__ import annotations
 
@@ -51,3 +51,13 @@ def exp_so3_many(w) -> np.ndarray:
     K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
     a = angle[:, None, None]
     return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
+
+
+def quaternion_product(a, b) -> np.ndarray:
+    """The Hamilton product ``a b`` of quaternions ``(w, x, y, z)``, elementwise in the
+    entries' type (numbers, or Drake's symbolic variables and expressions)."""
+    return np.array([
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]])

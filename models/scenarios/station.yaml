@@ -176,6 +176,11 @@ execute_sphere:
   execution:
     goal_rpy_deg: [120, 0, 0]
     goal_contact: [0.0, 0.0]
+    # The plan as one nonlinear program (drake_dxgrip.planners.transcription, spheres only):
+    # 60 even steps of a smooth curve, which the gripper times in about two thirds of the
+    # direct planner's polylines (bench_execute.py --spheres).  Corrections (closed loop)
+    # keep the direct planner (execution.closed_loop.planner).
+    planner: {method: transcription, time_limit: 120.0}
 
 # Move a flat part on a conveyor with the pads' rims, no grasp (paper mode C, Fig. 11).  The
 # gripper points down at a 40 x 30 x 5 mm part; the belt's lift presses it on both rims with
