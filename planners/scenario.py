@@ -193,8 +193,8 @@ class PlannerSpec:
     # 11 m against 126 m) in more time (about 20 s against 2 s), and it plans in a pad-sized
     # workspace where the local-local planner fails; it has no a-priori bound.  Or
     # "transcription", for spheres in a workspace disk only: the whole plan as one nonlinear
-    # program (drake_dxgrip.planners.transcription: even steps along a smooth curve, which the
-    # gripper times much faster than the direct planner's polylines).
+    # program (drake_dxgrip.planners.transcription: 60 even steps, which the gripper times in
+    # about two thirds of the direct planner's polylines of hundreds of vertices).
     method: str = "local_local"
 
     # What the plan is optimised for once a feasible one is found: "shortest" (the least

@@ -34,9 +34,9 @@ state constraints and the goal's tolerances like every other plan
 
 Why for a sphere only: its rolling has this closed form, and its plans are what the gripper's
 motion time is made of.  The direct planner's plans of ``execute_sphere`` are polylines of
-264 vertices, where the timed motion comes nearly to rest; a transcription's 60 even steps of
-a smooth curve are timed in about two thirds of the time (``bench_execute.py --spheres``;
-the execution's README section has the figures).
+264 vertices, where the timed motion comes to rest; a transcription's 60 even steps (chords
+across the disk and arcs along its rim) are timed in about two thirds of the time
+(``bench_execute.py --spheres``; the execution's README section has the figures).
 
 Obstacles other than the workspace disk are refused, and so are ``state_constraints`` other
 than :class:`ContactDisks`: disks the contact must stay in or out of, which for a sphere is

@@ -177,8 +177,8 @@ execute_sphere:
     goal_rpy_deg: [120, 0, 0]
     goal_contact: [0.0, 0.0]
     # The plan as one nonlinear program (drake_dxgrip.planners.transcription, spheres only):
-    # 60 even steps of a smooth curve, which the gripper times in about two thirds of the
-    # direct planner's polylines (bench_execute.py --spheres).  Corrections (closed loop)
+    # 60 even steps (chords and arcs of the disk), which the gripper executes in about two
+    # thirds of the time the direct planner's polylines take (bench_execute.py --spheres).  Corrections (closed loop)
     # keep the direct planner (execution.closed_loop.planner).
     planner: {method: transcription, time_limit: 120.0}
 
