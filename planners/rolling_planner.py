@@ -310,19 +310,23 @@ def plan_rolling(
     :class:`PlannerSettings` defaults) or a :class:`PlannerSettings` (budget and tuning);
     default ``PlannerSettings()``.  With ``settings.method == "direct"`` the problem goes to
     :func:`drake_dxgrip.planners.direct.plan_direct` instead (short pieces solved directly;
-    no a-priori bound).  ``progress(done, total, message)`` is called as pieces are planned.
+    no a-priori bound), and with ``"transcription"`` (spheres in a workspace disk) to
+    :func:`drake_dxgrip.planners.transcription.plan_transcription` (the whole plan as one
+    nonlinear program).  ``progress(done, total, message)`` is called as pieces are planned.
 
-    ``state_constraints`` (method ``direct`` only) adds constraints on every sampled state:
+    ``state_constraints`` (method ``direct``; ``transcription`` takes
+    :class:`~drake_dxgrip.planners.transcription.ContactDisks` only) adds constraints on every
+    sampled state,
     ``state_constraints(R_PO (n, 3, 3), p_PO (n, 3), p_xy (n, 2)) -> (names, values (n, k))``,
     feasible where every value is >= 0.  Give the values in metres (they are scaled like
     the obstacles' signed distances).  The planner enforces them on every integration step
     of the solve, and the returned plan is checked against them at every sample, with the
     start and the goal.  For example the upper pad's reach of the execution issue.
 
-    ``free_goal_yaw`` (method ``direct`` only): any turn of the goal about the plane's normal
-    will do (the angle tolerance is then on the angle between the normal's directions in O,
-    the tilt); ``X_PO_goal``'s own turn only seeds the search.  For a plane that can turn
-    about its normal itself, as the gripper's lower pad.
+    ``free_goal_yaw`` (methods ``direct`` and ``transcription``): any turn of the goal about
+    the plane's normal will do (the angle tolerance is then on the angle between the normal's
+    directions in O, the tilt); ``X_PO_goal``'s own turn only seeds the search.  For a plane
+    that can turn about its normal itself, as the gripper's lower pad.
 
     Raises :class:`PlanningError` naming the cause and the numbers: start or goal in
     collision or violating a state constraint, an object that fits the corridor in no
@@ -349,8 +353,8 @@ def plan_rolling(
                            state_constraints=state_constraints,
                            free_goal_yaw=free_goal_yaw)
     if free_goal_yaw:
-        raise PlanningError("free_goal_yaw needs planner.method 'direct'; the method is "
-                            f"{budget.method!r}")
+        raise PlanningError("free_goal_yaw needs planner.method 'direct' or 'transcription'; "
+                            f"the method is {budget.method!r}")
     if budget.effective_objective == "shortest":
         raise PlanningError("objective 'shortest' needs planner.method 'direct' (only it has a "
                             f"shortening stage); the method is {budget.method!r}")
