@@ -80,27 +80,6 @@ MAJOR_ITERATIONS = 3000
 _SERIES_TERMS = 8
 
 
-def _cos_and_sinc_of_half_angle(s, radius):
-    # cos(a) and sin(a) / a for a = sqrt(s) / (2 r), as polynomials in s (numbers or
-    # symbolic expressions).
-    x = s / (4.0 * radius * radius)
-    cos_a, sinc_a, term_c, term_s = 0.0, 0.0, 1.0, 1.0
-    for k in range(_SERIES_TERMS):
-        cos_a = cos_a + term_c
-        sinc_a = sinc_a + term_s
-        term_c = term_c * (-x) / ((2 * k + 1) * (2 * k + 2))
-        term_s = term_s * (-x) / ((2 * k + 2) * (2 * k + 3))
-    return cos_a, sinc_a
-
-
-def step_quaternion(v, radius):
-    """The unit quaternion (w, x, y, z) of the straight roll of a sphere of ``radius`` by the
-    contact step ``v`` (2,) on the plane (same units): the turn ``|v| / r`` about ``z x v``."""
-    cos_a, sinc_a = _cos_and_sinc_of_half_angle(v[0] * v[0] + v[1] * v[1], radius)
-    half = sinc_a / (2.0 * radius)  # sin(a) / |v|
-    return np.array([cos_a, -v[1] * half, v[0] * half, 0.0 * v[0]])
-
-
 def _quaternion(R) -> np.ndarray:
     q = RotationMatrix(np.asarray(R, float)).ToQuaternion()
     return np.array([q.w(), q.x(), q.y(), q.z()])
@@ -173,10 +152,13 @@ def _horner(coefficients, s):
     return out
 
 
-def _left(a):
-    # The matrix of a (x) .
-    w, x, y, z = a
-    return np.array([[w, -x, -y, -z], [x, w, -z, y], [y, z, w, -x], [z, -y, x, w]])
+def step_quaternion(v, radius):
+    """The unit quaternion (w, x, y, z) of the straight roll of a sphere of ``radius`` by the
+    contact step ``v`` (2,) on the plane (same units): the turn ``|v| / r`` about ``z x v``."""
+    c, h, _, _ = _series(radius)
+    sigma = float(v[0]) ** 2 + float(v[1]) ** 2
+    half = _horner(h, sigma)  # sin(a) / |v|
+    return np.array([_horner(c, sigma), -v[1] * half, v[0] * half, 0.0])
 
 
 def _right(b):
