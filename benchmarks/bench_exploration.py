@@ -15,7 +15,8 @@ fits of growing prefixes of the samples against exploration time.
 N more (seeded), the real-time rate of ``dxgrip explore`` against ``dxgrip simulate`` (the
 station alone, same object, plant config and duration), run one after the other, with the
 ratio's median and worst; and the same exploration sampling the surface at every plant step
-(``exploration.sample_steps: 1``) beside it.
+(``exploration: {update_steps: 1, sample_steps: 1}``: estimating and sampling at every plant
+step) beside it.
 
     python benchmarks/bench_exploration.py --speed 4 [--speed-duration 6]
 
@@ -124,7 +125,8 @@ def speed_table(count: int, duration: float, scenario_name: str = "explore") -> 
         scenario = load_named_station_scenario(scenario_name, text=f"{{object: '{spec}'}}")
         scenario.duration = duration
         every = load_named_station_scenario(
-            scenario_name, text=f"{{object: '{spec}', exploration: {{sample_steps: 1}}}}")
+            scenario_name,
+            text=f"{{object: '{spec}', exploration: {{update_steps: 1, sample_steps: 1}}}}")
         runs = {}
         order = ("station", "explore", "every")
         for which in (order if i % 2 == 0 else order[::-1]):
@@ -147,7 +149,8 @@ def speed_table(count: int, duration: float, scenario_name: str = "explore") -> 
           f"{'':14s} {'':13s} {min(every_ratios):6.2f}")
     print("RT: simulated seconds per wall second of the whole run (building the diagram "
           "included); targets: ratio >= 0.6, explore RT >= 1.  every-step: the same "
-          "exploration sampling the surface at every step (exploration.sample_steps 1).")
+          "exploration estimating and sampling at every plant step (exploration.update_steps "
+          "and sample_steps 1).")
 
 
 def planned_objects(count: int, seed: int = 0) -> list[str]:

@@ -27,6 +27,7 @@ Units are SI (m, rad, N, N m) throughout.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -524,22 +525,26 @@ def crank_angles_for(separation: float, offset: float,
     b = (float(separation) - g.closed_separation) / L
     a = float(offset) / L
     sign = 1.0 if b >= 0.0 else -1.0
-    delta = float(np.arctan2(-a * sign, abs(b)))
-    half_chord = sign * float(np.hypot(a, b)) / 2.0  # sin σ
-    where = (f"separation {separation * 1e3:.2f} mm with offset {offset * 1e3:.2f} mm "
-             f"(closed at {g.closed_separation * 1e3:.2f} mm)")
+    # Scalar math (not numpy's ufuncs): the jaw command evaluates this at every plant step.
+    delta = math.atan2(-a * sign, abs(b))
+    half_chord = sign * math.hypot(a, b) / 2.0  # sin σ
+
+    def where() -> str:
+        return (f"separation {separation * 1e3:.2f} mm with offset {offset * 1e3:.2f} mm "
+                f"(closed at {g.closed_separation * 1e3:.2f} mm)")
+
     if abs(half_chord) > 1.0:
-        raise GripperError(f"{where} is out of reach: it is {np.hypot(a, b) * L * 1e3:.2f} mm "
-                           f"from the closed pose, beyond twice the crank length "
+        raise GripperError(f"{where()} is out of reach: it is {math.hypot(a, b) * L * 1e3:.2f} "
+                           f"mm from the closed pose, beyond twice the crank length "
                            f"({2 * L * 1e3:.2f} mm)")
-    sigma = float(np.arcsin(half_chord))
+    sigma = math.asin(half_chord)
     q_upper, q_lower = sigma + delta, sigma - delta
     lo, hi = g.crank_lower, g.crank_upper
     if within_limits and not cranks_within_limits(q_upper, q_lower, g):
         raise GripperError(
-            f"{where} is out of reach: it needs crank angles upper {np.degrees(q_upper):.1f} deg"
-            f", lower {np.degrees(q_lower):.1f} deg, outside the joint range "
-            f"[{np.degrees(lo):.1f}, {np.degrees(hi):.1f}] deg")
+            f"{where()} is out of reach: it needs crank angles upper "
+            f"{math.degrees(q_upper):.1f} deg, lower {math.degrees(q_lower):.1f} deg, outside "
+            f"the joint range [{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg")
     return q_upper, q_lower
 
 

@@ -352,7 +352,7 @@ def run_planned_exploration(scenario, *, duration: float | None = None, meshcat=
     period = plant.time_step() or 3e-3
     recon = AddShapeReconstructor(
         builder, station, recorder, use_tactile=e.contacts == "tactile",
-        period=period, sample_every=e.sample_steps, start_time=e.start_time,
+        period=period * e.update_steps, sample_every=e.sample_steps, start_time=e.start_time,
         degree=e.degree, smoothness_order=e.smoothness_order,
         regularization=regularization, weighting=e.weighting)
     export_all_outputs(builder, station)

@@ -117,12 +117,17 @@ class ExplorationSpec:
     # When the gait starts and the pose estimate and sampling begin (the grasp has settled), s.
     start_time: float = 0.7
     # The reconstructor samples the surface (the contacts' deepest points and near-deepest
-    # vertices, the fit, the coverage) at every this many of its updates, one per plant step
-    # (an integer >= 1); in between it only propagates the pose estimate, its contact points
-    # the contact surfaces' centroids moved by the depth measured at the last sampling.
-    # Measured, 20 s of the explore scenario: 4 steps ran at 0.56-0.66x real time against
-    # 0.47-0.55x and reconstructed to 0.833 % against 0.817 % (README, "Exploring an object").
+    # vertices, the fit, the coverage) at every this many of its updates (an integer >= 1);
+    # in between it only propagates the pose estimate, its contact points the contact
+    # surfaces' centroids moved by the depth measured at the last sampling.
     sample_steps: int = 1
+    # Plant steps per reconstructor update (an integer >= 1): the pose estimate is propagated
+    # over each update's interval with the pads' average motion over it (exact for any number
+    # of discrete plant steps, to second order: drake_dxgrip.systems.shape_reconstructor), and
+    # sample_steps counts these updates.  The explore scenarios update every 4 steps and
+    # sample every 2 updates (every update from tactile sensing, whose samples are cheap and
+    # noisy): README, "Exploring an object".
+    update_steps: int = 1
     # "figure_eight" (the gait above) or "planned": every roll chosen from the pose
     # estimate and the fit's posterior so far (drake_dxgrip.planned_exploration), within
     # planned_reach (m) of the lower pad's centre, with planned_hold (s) at rest after each,
@@ -449,6 +454,10 @@ def validate_station_scenario(s: StationScenario) -> None:
         raise ScenarioError(f"scenario field 'exploration.sample_steps' must be an integer "
                             f">= 1 (reconstructor updates per sampling), got "
                             f"{e.sample_steps!r}")
+    if not (isinstance(e.update_steps, int) and e.update_steps >= 1):
+        raise ScenarioError(f"scenario field 'exploration.update_steps' must be an integer "
+                            f">= 1 (plant steps per reconstructor update), got "
+                            f"{e.update_steps!r}")
     if not (e.speed > 0 and e.sweep_radius > 0 and e.loops_per_sweep >= 1
             and e.start_time >= 0 and e.degree >= 0 and e.turn_rate > 0
             and e.turn_acceleration > 0):

@@ -511,7 +511,7 @@ def MakeExplorationDiagram(scenario: StationScenario, sink=None, meshcat=None):
     builder.ExportOutput(controller.GetOutputPort("path_point_P"), "explorer.path_point_P")
     recon = AddShapeReconstructor(
         builder, station, sink, use_tactile=e.contacts == "tactile",
-        period=period, sample_every=e.sample_steps,
+        period=period * e.update_steps, sample_every=e.sample_steps,
         start_time=e.start_time, degree=e.degree, smoothness_order=e.smoothness_order,
         regularization=check_regularization(e.regularization), weighting=e.weighting)
     export_all_outputs(builder, station)

@@ -77,6 +77,7 @@ OneOfEverything:
     seed: 2
     start_time: 0.5
     sample_steps: 2
+    update_steps: 2
     gait: planned
     planned_reach: 0.013
     planned_hold: 0.08

@@ -183,7 +183,7 @@ def test_explore_reports_too_little_coverage_and_keeps_the_samples(tmp_path, dxg
     rc, out, err = dxgrip("explore", "--object", "sphere:0.025", "--duration", "1.5",
                           "--json", "--quiet", "--scenario-text",
                "{grasp: {initial_separation: 0.0505}, "
-               "exploration: {degree: 12, weighting: samples}}",
+               "exploration: {degree: 12, weighting: samples, sample_steps: 1}}",
                "--out", str(tmp_path / "r.npz"))
     summary = json.loads(out)
     assert rc == 1
@@ -233,7 +233,7 @@ def test_explore_reports_a_lost_grasp_and_fits_the_samples_taken(tmp_path, dxgri
     assert summary["duration_s"] == pytest.approx(summary["grasp_lost_at_s"])
     assert "grasp was lost" in err and str(summary["samples"]) in err
     saved = np.load(npz)
-    assert len(saved["points_E"]) == summary["samples"] > 1000
+    assert len(saved["points_E"]) == summary["samples"] > 400
     assert summary["rms_radial_error_rel"] < 0.05  # a partial exploration, still the ellipsoid
     assert html.stat().st_size > 1e6  # a self-contained replay, the reconstruction drawn in
     mesh = trimesh.load(tmp_path / "recon.obj")

@@ -102,4 +102,9 @@ def test_closed_loop_figure_eights_put_a_spheres_contacts_where_the_kinematics_s
     assert run.port("grasp.grasp_lost")[0] == 0.0
     assert excursion > 0.01  # the path went well away from the centre
     assert np.median(errors) < 1.5e-3 and np.max(errors) < 4e-3
-    assert run.port("reconstructor.sample_count")[0] > 1000
+    # Both contacts (and near-deepest vertices) at nearly every sampling, one per
+    # update_steps * sample_steps plant steps.
+    e = scenario.exploration
+    samplings = (run.context.get_time() - e.start_time) / (
+        e.update_steps * e.sample_steps * scenario.plant_config.time_step)
+    assert run.port("reconstructor.sample_count")[0] > 2 * 0.9 * samplings

@@ -159,6 +159,28 @@ def test_with_sampled_ports_an_estimate_every_few_steps_tracks_the_rotation(step
     assert (R_true.inverse() @ R_est).ToAngleAxis().angle() < np.radians(2.0)
 
 
+def test_an_update_over_several_plant_steps_propagates_their_average_motion():
+    # Each update propagates the estimate by the pads' motion since the last one (its twist's
+    # average at the contacts' midpoints), which is exact for discrete plant steps to second
+    # order: updating every 2, 4 or 8 steps gives the every-step estimate to a few
+    # micro-radians and nanometres, where the instantaneous velocities of the update's state
+    # held over its interval (the propagation before) were 0.03 deg and 62 um off at 8 steps.
+    scenario = _sampled_roll_sphere()
+    h = scenario.plant_config.time_step
+    estimates = {}
+    for steps in (1, 2, 4, 8):
+        run = Run(_sampled_roll_sphere(), period=steps * h)
+        run.advance(scenario.duration)
+        estimates[steps] = run.port("reconstructor.estimated_pose")
+        if steps == 8:
+            position, angle = run.drift()  # against the true pose
+            assert position < 0.05e-3 and angle < np.radians(0.5), (position, angle)
+    for steps in (2, 4, 8):
+        X = estimates[1].inverse() @ estimates[steps]
+        assert X.rotation().ToAngleAxis().angle() < np.radians(0.005), steps
+        assert np.linalg.norm(X.translation()) < 1e-6, steps
+
+
 def test_with_sampled_ports_the_period_must_be_whole_plant_steps():
     scenario = _sampled_roll_sphere()
     h = scenario.plant_config.time_step
@@ -167,7 +189,7 @@ def test_with_sampled_ports_the_period_must_be_whole_plant_steps():
         Run(scenario, period=1.5 * h)
 
 
-def test_sample_steps_must_be_a_whole_number_of_updates():
+def test_sample_and_update_steps_must_be_whole_numbers():
     from drake_dxgrip.errors import ScenarioError
 
     scenario = load_named_station_scenario("explore", "exploration: {sample_steps: 2}")
@@ -175,6 +197,12 @@ def test_sample_steps_must_be_a_whole_number_of_updates():
     for bad in ("0", "1.5"):
         with pytest.raises(ScenarioError, match=r"'exploration.sample_steps'"):
             load_named_station_scenario("explore", f"exploration: {{sample_steps: {bad}}}")
+    scenario = load_named_station_scenario("explore", "exploration: {update_steps: 3}")
+    assert scenario.exploration.update_steps == 3
+    for bad in ("0", "2.5"):
+        with pytest.raises(ScenarioError, match=r"'exploration.update_steps' must be an "
+                                                r"integer"):
+            load_named_station_scenario("explore", f"exploration: {{update_steps: {bad}}}")
     with pytest.raises(ExplorationError, match="sample_every must be an integer >= 1"):
         Run(_sampled_roll_sphere(), sample_every=0)
 

@@ -41,6 +41,17 @@ def exp_so3(w, dt: float) -> np.ndarray:
     return np.eye(3) + np.sin(theta) * K + (1.0 - np.cos(theta)) * K @ K
 
 
+def log_so3(R) -> np.ndarray:
+    """The rotation vector ``w`` (3,) with ``exp([w]x) = R`` for a rotation matrix ``R``
+    (3, 3) of angle below pi (the angle from the trace, the axis from the skew part)."""
+    R = np.asarray(R, dtype=float)
+    v = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    s = math.sqrt(float(v @ v))  # sin(angle)
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)  # cos(angle)
+    angle = math.atan2(s, c)
+    return v * (angle / s if s > 1e-12 else 1.0 + angle * angle / 6.0)
+
+
 def exp_so3_many(w) -> np.ndarray:
     """``exp([w_k]x)`` (k, 3, 3) of rotation vectors ``w`` (k, 3) (Rodrigues, vectorised)."""
     w = np.asarray(w, dtype=float)

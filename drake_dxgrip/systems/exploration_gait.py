@@ -79,6 +79,11 @@ def offset_and_angle(Delta_P, phi_previous: float):
     return d, phi
 
 
+def _clip(value: float, low: float, high: float) -> float:
+    """``value`` within ``[low, high]`` (``numpy.clip`` costs microseconds on a scalar)."""
+    return float(min(max(value, low), high))
+
+
 class ExplorationController(LeafSystem):
     """Closed-loop exploration by figure-eight sweeps (see the module docstring).
 
@@ -259,12 +264,12 @@ class ExplorationController(LeafSystem):
         # Rate-limited pads; the offset is Delta's component along the pads' present direction
         # (near the centre, where Delta's direction turns fastest, Delta is smallest).
         rate_old = context.get_discrete_state(self._rate).value()[0]
-        rate = float(np.clip((phi_target - phi_old) / dt, -self._turn_rate, self._turn_rate))
+        rate = _clip((phi_target - phi_old) / dt, -self._turn_rate, self._turn_rate)
         dv = self._turn_acceleration * dt
         # Brake in time for the target (v^2 <= 2 a |error|), then limit the acceleration.
         v_stop = math.sqrt(2.0 * self._turn_acceleration * abs(phi_target - phi_old))
-        rate = float(np.clip(rate, -v_stop, v_stop))
-        rate = float(np.clip(rate, rate_old - dv, rate_old + dv))
+        rate = _clip(rate, -v_stop, v_stop)
+        rate = _clip(rate, rate_old - dv, rate_old + dv)
         phi = phi_old + rate * dt
         d = Delta[0] * math.cos(phi) - Delta[1] * math.sin(phi)
         # Saturated at the jaws' reach (an estimate gone wild, e.g. once the grasp is lost).

@@ -9,7 +9,12 @@ velocity ``w`` perpendicular to ``c2 - c1``; the soft-finger (lower) pad fixes t
 object does not spin relative to it about its normal ``n``, ``w . n = w_lower_pad . n``.  The
 estimated pose ``(o, R)`` is integrated with ``do/dt = v_k + w x (o - c_k)`` (averaged over
 ``k``) and ``R <- exp([w]x dt) R``, and the contacts go to a sink in the estimated body frame
-``E``: ``p_E = R^T (c_k - o)``.
+``E``: ``p_E = R^T (c_k - o)``.  Between two updates ``w`` and ``v_k`` are the averages over
+the interval: each pad's motion from one update to the next, a constant twist (its rotation's
+logarithm and its origin's displacement, over the interval), evaluated at the midpoint of the
+contact's two positions.  That is exact for the plant's discrete steps however many of them
+an update spans (``q_k = q_(k-1) + h N v_k``: each step's velocity is its average), to second
+order in the interval.
 
 The estimate starts in an arbitrary but fixed frame (``R = I``, ``o`` the contacts' midpoint at
 the first grasped update), or at a pose given with
@@ -29,7 +34,7 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_dxgrip.errors import ExplorationError, ReconstructionError
 from drake_dxgrip.geometry.lattice import fibonacci_directions
-from drake_dxgrip.geometry.rotations import cross3, exp_so3
+from drake_dxgrip.geometry.rotations import cross3, exp_so3, log_so3
 from drake_dxgrip.gripper import SIDES, dxgrip_geometry
 from drake_dxgrip.reconstruction import OnlineSphericalHarmonicFit, check_weighting
 from drake_dxgrip.rolling import solve_angular_velocity
@@ -41,7 +46,11 @@ _T0, _O0, _R0, _T = 23, slice(24, 27), slice(27, 36), 36
 # Per pad: the contact point's height above the contact surface's centroid along the pad's
 # normal at the last full update (m; NaN before), and the updates since the last sampling.
 _DEPTH, _SINCE = slice(37, 39), 39
-_NX = 40
+# At the last update that saw both contacts: its time (NaN before), the pads' origins (upper,
+# lower) and rotations (column-major) in W, and the contact points: the pads' motion from
+# there to the next update is the average velocity the estimate is propagated with.
+_LAST_T, _PAD_P, _PAD_R, _LAST_C = 40, slice(41, 47), slice(47, 65), slice(65, 71)
+_NX = 71
 
 
 def deepest_contact_point(surface, n_W, line_tolerance: float | None = None,
@@ -171,7 +180,9 @@ class ShapeReconstructor(LeafSystem):
     weighting : {"samples", "directions"}
         Of the ``coefficients`` output (see :mod:`drake_dxgrip.reconstruction`).
     period : float
-        Update period, seconds (the station's plant step, 3 ms, by default).
+        Update period, seconds (the station's plant step, 3 ms, by default): with a discrete
+        plant, a whole number of its steps; the estimate is propagated over each period by
+        the pads' average motion over it (module docstring).
     use_tactile : bool
         Read the contacts from tactile centroids instead of contact results.
     min_normal_force : float
@@ -269,6 +280,7 @@ class ShapeReconstructor(LeafSystem):
         x0[_PTS] = np.nan
         x0[_T] = np.nan
         x0[_DEPTH] = np.nan
+        x0[_LAST_T] = np.nan
         self._estimate = self.DeclareDiscreteState(x0)
         self._covered = self.DeclareDiscreteState(len(self._directions))
         # With sampled output ports the plant reports the contact results (and reaction
@@ -293,6 +305,8 @@ class ShapeReconstructor(LeafSystem):
                 np.full(plant.num_multibody_states(), np.nan))
             self._latest = self.DeclareDiscreteState(
                 np.full(plant.num_multibody_states(), np.nan))
+            # At every plant step, at the plant's own event times (an offset event of a
+            # period of several steps can fall an ulp off them, and then before the step).
             self.DeclarePeriodicDiscreteUpdateEvent(self._plant_step, 0.0,
                                                     self._keep_last_states)
         self._regularization = regularization
@@ -503,31 +517,48 @@ class ShapeReconstructor(LeafSystem):
             x[_O] = x[_O0] = 0.5 * (points[0] + points[1])
             x[_R] = x[_R0] = np.eye(3).ravel(order="F")
             x[_T0] = now
-        # The object's angular velocity now, from the pads' material velocities at the contacts.
-        velocities = []
-        for pad, c in zip(self._pads, points):
-            V_WP = self._plant.EvalBodySpatialVelocityInWorld(self._scratch, pad)
-            p_WPo = self._plant.EvalBodyPoseInWorld(self._scratch, pad).translation()
-            velocities.append(V_WP.translational() + cross3(V_WP.rotational(), c - p_WPo))
-        X_WPl = self._plant.EvalBodyPoseInWorld(self._scratch, self._pads[1])
-        n_W = X_WPl.rotation().matrix()[:, 2]
-        w_lower = self._plant.EvalBodySpatialVelocityInWorld(self._scratch,
-                                                             self._pads[1]).rotational()
-        w = solve_angular_velocity(points[0], points[1], velocities[0], velocities[1], n_W,
-                                   float(w_lower @ n_W))
+        # The object's average angular velocity since the last update, from the pads' average
+        # material velocities at the contacts' midpoints (module docstring).
+        X_WP = [self._plant.EvalBodyPoseInWorld(self._scratch, pad) for pad in self._pads]
+        p_WP = [X.translation() for X in X_WP]
+        R_WP = [X.rotation().matrix() for X in X_WP]
         o = x[_O].copy()
         R = x[_R].reshape(3, 3, order="F")
-        if x[_T0] < now - 1e-12:
-            # Propagate from the previous update over the steps that led to this state: a
-            # discrete plant's velocities are those of the step ending now (q_k = q_{k-1} +
-            # dt N(q) v_k), so these rates belong to that interval (and, with a period of a
-            # few plant steps, stand for the steps before it too).
-            dt = self._period
-            o = o + 0.5 * dt * sum(v + cross3(w, o - c) for v, c in zip(velocities, points))
+        w = x[_W].copy()
+        last = x[_LAST_T]
+        # Propagated from the last update unless it was more than a period ago (no contacts
+        # in between: the pose was unobservable, and the estimate is kept).
+        if x[_T0] < now - 1e-12 and now - last < 1.5 * self._period:
+            dt = now - last
+            c_mid = 0.5 * (x[_LAST_C].reshape(2, 3) + np.array(points))
+            velocities = []
+            for k in range(2):
+                p0 = x[_PAD_P][3 * k:3 * k + 3]
+                R0 = x[_PAD_R][9 * k:9 * k + 9].reshape(3, 3, order="F")
+                w_k = log_so3(R_WP[k] @ R0.T) / dt
+                velocities.append((p_WP[k] - p0) / dt
+                                  + cross3(w_k, c_mid[k] - 0.5 * (p0 + p_WP[k])))
+                if k == 1:  # the lower pad: its normal at the interval's middle, its spin
+                    n_W = R0[:, 2] + R_WP[1][:, 2]
+                    n_W = n_W / math.sqrt(float(n_W @ n_W))
+                    spin = float(w_k @ n_W)
+            w = solve_angular_velocity(c_mid[0], c_mid[1], velocities[0], velocities[1], n_W,
+                                       spin)
+            v_mean = 0.5 * (velocities[0] + velocities[1])
+            c_mean = 0.5 * (c_mid[0] + c_mid[1])
+
+            def rate(p):
+                return v_mean + cross3(w, p - c_mean)
+
+            o = o + dt * rate(o + 0.5 * dt * rate(o))  # the midpoint rule
             R = exp_so3(w, dt) @ R
             if sample:  # rounding drifts R off SO(3) by some 1e-16 a step: project now and then
                 u, _, vt = np.linalg.svd(R)
                 R = u @ vt
+        x[_LAST_T] = now
+        x[_PAD_P] = np.concatenate(p_WP)
+        x[_PAD_R] = np.concatenate([M.ravel(order="F") for M in R_WP])
+        x[_LAST_C] = np.concatenate(points)
         x[_O], x[_R], x[_W], x[_T] = o, R.ravel(order="F"), w, now
 
         # Sample at the estimate of this instant.

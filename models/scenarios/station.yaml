@@ -85,9 +85,14 @@ explore:
     weighting: directions
     speed: 0.04
     sweep_radius: 0.017
-    # The surface is sampled every fourth step, the pose estimated at every step: 0.83 %
-    # against 0.82 % and about a third less wall time (bench_exploration.py --speed).
-    sample_steps: 4
+    # The reconstructor updates at every fourth plant step, the pose estimate propagated by
+    # the pads' average motion over the four, and samples the surface at every second update
+    # (every 8 steps; every update from tactile sensing, whose samples are noisy and cheap).
+    # Against estimating at every step and sampling every 4: 0.61 % against 0.63 % after 20 s
+    # and 0.66 of the bare station's speed against 0.49 (bench_exploration.py [--speed];
+    # README, "Exploring an object").
+    update_steps: 4
+    sample_steps: 2
 
 # Explore the ellipsoid with intrinsic tactile sensing: contacts from noisy F/T sensors.
 # The same with intrinsic tactile sensing: the contacts from the force/torque sensors'
@@ -102,7 +107,7 @@ explore_tactile:
   duration: 20.0
   plant_config: {use_sampled_output_ports: true}   # as in explore
   exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
-                speed: 0.04, sweep_radius: 0.017, sample_steps: 4}   # as in explore
+                speed: 0.04, sweep_radius: 0.017, update_steps: 4}   # as in explore
 
 # Explore the ellipsoid by rolls planned on what is known so far, in 10 s instead of 20.
 # The planned gait (drake_dxgrip.planned_exploration): every roll chosen from the pose
@@ -117,7 +122,7 @@ explore_planned:
   duration: 10.0
   plant_config: {use_sampled_output_ports: true}   # as in explore
   exploration: {contacts: contact_results, degree: 4, regularization: "1e-6",
-                weighting: directions, speed: 0.04, sample_steps: 4, gait: planned}
+                weighting: directions, speed: 0.04, update_steps: 4, sample_steps: 2, gait: planned}
 
 # The same with intrinsic tactile sensing, the sensors' noise as in explore_tactile.
 explore_planned_tactile:
@@ -129,10 +134,10 @@ explore_planned_tactile:
   duration: 10.0
   plant_config: {use_sampled_output_ports: true}
   exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
-                speed: 0.04, sample_steps: 4, gait: planned}
+                speed: 0.04, update_steps: 4, gait: planned}
 
 # The paper's Fig. 16 object (a hemisphere on a 45 deg cone) explored like the ellipsoid.  Its
-# reconstruction misses issue 5's targets (8.5-10 % rms radial error after 20 s): see
+# reconstruction misses issue 5's targets (7-9 % rms radial error after 20 s): see
 # benchmarks/bench_exploration.py and drake_dxgrip/systems/exploration_gait.py (lying on a
 # generator it can only precess, within the jaws' reach; its conical side has no curvature,
 # hence no holonomy; on its apex the soft-finger model fails and the pose estimate drifts),
@@ -145,7 +150,7 @@ explore_cone:
   duration: 20.0
   plant_config: {use_sampled_output_ports: true}   # as in explore
   exploration: {contacts: contact_results, degree: 4, regularization: "1e-6",
-                weighting: directions, speed: 0.04, sweep_radius: 0.017, sample_steps: 4}
+                weighting: directions, speed: 0.04, sweep_radius: 0.017, update_steps: 4, sample_steps: 2}
 
 # Roll the ellipsoid onto its side and turn it 30 deg on the pad (dxgrip execute, mode D).
 # A rolling manoeuvre planned on the gripper and executed open loop (drake_dxgrip.execution):
