@@ -137,7 +137,7 @@ explore_planned_tactile:
                 speed: 0.04, update_steps: 4, gait: planned}
 
 # The paper's Fig. 16 object (a hemisphere on a 45 deg cone) explored like the ellipsoid.  Its
-# reconstruction misses issue 5's targets (7-9 % rms radial error after 20 s): see
+# reconstruction misses issue 5's targets (6.5-9 % rms radial error after 20 s): see
 # benchmarks/bench_exploration.py and drake_dxgrip/systems/exploration_gait.py (lying on a
 # generator it can only precess, within the jaws' reach; its conical side has no curvature,
 # hence no holonomy; on its apex the soft-finger model fails and the pose estimate drifts),
