@@ -531,19 +531,16 @@ class ShapeReconstructor(LeafSystem):
         if x[_T0] < now - 1e-12 and now - last < 1.5 * self._period:
             dt = now - last
             c_mid = 0.5 * (x[_LAST_C].reshape(2, 3) + np.array(points))
-            velocities = []
-            for k in range(2):
-                p0 = x[_PAD_P][3 * k:3 * k + 3]
-                R0 = x[_PAD_R][9 * k:9 * k + 9].reshape(3, 3, order="F")
-                w_k = log_so3(R_WP[k] @ R0.T) / dt
-                velocities.append((p_WP[k] - p0) / dt
-                                  + cross3(w_k, c_mid[k] - 0.5 * (p0 + p_WP[k])))
-                if k == 1:  # the lower pad: its normal at the interval's middle, its spin
-                    n_W = R0[:, 2] + R_WP[1][:, 2]
-                    n_W = n_W / math.sqrt(float(n_W @ n_W))
-                    spin = float(w_k @ n_W)
+            p0 = x[_PAD_P].reshape(2, 3)
+            R0 = [x[_PAD_R][9 * k:9 * k + 9].reshape(3, 3, order="F") for k in range(2)]
+            w_pads = [log_so3(R_WP[k] @ R0[k].T) / dt for k in range(2)]
+            velocities = [(p_WP[k] - p0[k]) / dt
+                          + cross3(w_pads[k], c_mid[k] - 0.5 * (p0[k] + p_WP[k]))
+                          for k in range(2)]
+            n_W = R0[1][:, 2] + R_WP[1][:, 2]  # the lower pad's normal mid-interval
+            n_W = n_W / math.sqrt(float(n_W @ n_W))
             w = solve_angular_velocity(c_mid[0], c_mid[1], velocities[0], velocities[1], n_W,
-                                       spin)
+                                       float(w_pads[1] @ n_W))
             v_mean = 0.5 * (velocities[0] + velocities[1])
             c_mean = 0.5 * (c_mid[0] + c_mid[1])
 
