@@ -163,8 +163,9 @@ def test_an_update_over_several_plant_steps_propagates_their_average_motion():
     # Each update propagates the estimate by the pads' motion since the last one (its twist's
     # average at the contacts' midpoints), which is exact for discrete plant steps to second
     # order: updating every 2, 4 or 8 steps gives the every-step estimate to a few
-    # micro-radians and a fraction of a micrometre (measured 4.5e-6 rad, 0.4 um), where the instantaneous velocities of the update's state
-    # held over its interval (the propagation before) were 0.03 deg and 62 um off at 8 steps.
+    # micro-radians and a fraction of a micrometre (measured 4.5e-6 rad, 0.4 um), where the
+    # instantaneous velocities of the update's state held over its interval (the propagation
+    # before) were 0.03 deg and 62 um off at 8 steps.
     scenario = _sampled_roll_sphere()
     h = scenario.plant_config.time_step
     estimates = {}
