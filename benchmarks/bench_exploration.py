@@ -28,6 +28,11 @@ ellipsoid from two more start orientations, two runs side by side, with the medi
 of each column.
 
     python benchmarks/bench_exploration.py --planned 5 [--planned-duration 10]
+
+``--cone`` prints the same table on the paper's Fig. 16 cone with sphere instead, 30 s per
+run, from three start orientations (issue 14's targets: 3 % exact, 5 % tactile).
+
+    python benchmarks/bench_exploration.py --cone [--cone-duration 30]
 """
 
 from __future__ import annotations
@@ -168,6 +173,12 @@ def planned_objects(count: int, seed: int = 0) -> list[str]:
 #: The scenario's ellipsoid also starts from these orientations R_FO (rpy, degrees): on its
 #: side and on the end of its long axis.
 PLANNED_STARTS = ((90.0, 0.0, 0.0), (0.0, 90.0, 0.0))
+#: The Fig. 16 cone's start orientations R_FO (rpy, degrees) for ``--cone``: explore_cone's
+#: (its axis horizontal, resting on the crease), the same turned 45 deg about the pad normal,
+#: and tilted 20 deg further (the apex lower).
+CONE_STARTS = ((90.0, 0.0, 0.0), (90.0, 0.0, 45.0), (110.0, 0.0, 0.0))
+#: The cone's tactile runs start their jaws as bench_exploration's own tactile cone run.
+CONE_TACTILE_GRASP = "grasp: {initial_separation: 0.0505}"
 
 
 def _run_gait(job):
@@ -178,6 +189,8 @@ def _run_gait(job):
     fields = [f"object: '{spec}'"] + ([f"R_FO_rpy_deg: {list(rpy)}"] if rpy else [])
     if reach is not None and "planned" in name:
         fields.append(f"exploration: {{planned_reach: {reach}}}")
+    if spec == "cone_sphere" and "tactile" in name:
+        fields.append(CONE_TACTILE_GRASP)
     text = "{" + ", ".join(fields) + "}"
     scenario = load_named_station_scenario(name, text=text)
     try:
@@ -187,10 +200,24 @@ def _run_gait(job):
 
 
 def planned_table(count: int, duration: float, reach: float | None = None) -> int:
-    """The planned gait against the figure-eight's (module docstring); returns the number of
-    planned runs that miss the issue's targets (1 % exact, 2 % tactile)."""
+    """The planned gait against the figure-eight's (module docstring) on ellipsoids; returns
+    the number of planned runs that miss the issue's targets (1 % exact, 2 % tactile)."""
     objects = [(spec, None) for spec in planned_objects(count)] + [
         (planned_objects(0)[0], rpy) for rpy in PLANNED_STARTS]
+    return gaits_table(objects, duration, reach, (0.01, 0.02))
+
+
+def cone_table(duration: float, reach: float | None = None) -> int:
+    """The same on the Fig. 16 cone from :data:`CONE_STARTS` (issue 14's targets: 3 % exact,
+    5 % tactile, in 30 s)."""
+    return gaits_table([("cone_sphere", rpy) for rpy in CONE_STARTS], duration, reach,
+                       (0.03, 0.05))
+
+
+def gaits_table(objects, duration: float, reach: float | None, targets) -> int:
+    """The two gaits, exact and tactile, on ``objects`` ((spec, R_FO rpy or None)), two runs
+    side by side; returns the number of planned runs that miss ``targets`` (exact,
+    tactile)."""
     gaits = (("figure-eight", "explore", "explore_tactile"),
              ("planned", "explore_planned", "explore_planned_tactile"))
     jobs = [(name, spec, duration, reach) for spec in objects for _, *names in gaits
@@ -211,7 +238,7 @@ def planned_table(count: int, duration: float, reach: float | None = None) -> in
     for spec in objects:
         cells = []
         for label, *names in gaits:
-            for name, target in zip(names, (0.01, 0.02)):
+            for name, target in zip(names, targets):
                 s = rows[(name, spec, duration, reach)]
                 if "error" in s or "rms_radial_error_rel" not in s:
                     cells.append(f"{'failed':>24s}")
@@ -237,7 +264,8 @@ def planned_table(count: int, duration: float, reach: float | None = None) -> in
         print(f"{stat:44s} " + " ".join(cells))
     print("each cell: rms radial error of the fit (relative to the mean radius), the pose "
           "estimate's drift at the end (deg), the real-time rate with another run beside it, "
-          "L if the grasp was lost.  Targets (planned, in 10 s): 1 % exact, 2 % tactile.")
+          "L if the grasp was lost; failed: no fit (the run's fit_error).  Targets (planned, "
+          f"in {duration:g} s): {100 * targets[0]:g} % exact, {100 * targets[1]:g} % tactile.")
     return missed
 
 
@@ -255,7 +283,13 @@ def main(argv=None) -> int:
     parser.add_argument("--planned-duration", type=float, default=10.0)
     parser.add_argument("--planned-reach", type=float, default=None,
                         help="exploration.planned_reach of the planned runs (m)")
+    parser.add_argument("--cone", action="store_true",
+                        help="only the gaits' table on the Fig. 16 cone, from three starts")
+    parser.add_argument("--cone-duration", type=float, default=30.0)
     args = parser.parse_args(argv)
+    if args.cone:
+        cone_table(args.cone_duration, args.planned_reach)
+        return 0
     if args.planned is not None:
         planned_table(args.planned, args.planned_duration, args.planned_reach)
         return 0

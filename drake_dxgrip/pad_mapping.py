@@ -95,12 +95,15 @@ checks them against ``Toppra`` on the joint limits alone).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_dxgrip.errors import PlanningError
+from drake_dxgrip.geometry.rotations import exp_so3_many
+from drake_dxgrip.geometry.surfaces import Sphere
 from drake_dxgrip.rolling import poses_from_states, roll_from_state, state_from_pose
 
 __all__ = ["PadTrajectories", "joint_path", "map_plan", "plan_kinematics", "time_scale",
@@ -176,6 +179,8 @@ def plan_kinematics(surface, X_LO_start, plane_path, *, speed: float = 0.02,
         x_dot.append(np.outer(rate[1:] * lengths[i], seg[i] / lengths[i]))
     dense, t, x_dot = np.vstack(dense), np.concatenate(times), np.vstack(x_dot)
     start = state_from_pose(surface, X_LO_start, resting_tolerance=1e-6)
+    if isinstance(surface, Sphere):
+        return _sphere_kinematics(surface.r, X_LO_start, dense, t, x_dot)
     rolled = roll_from_state(surface, start, dense, rtol=1e-11, atol=1e-13)
     states = rolled.states
     charts = np.array([s.chart for s in states])
@@ -203,6 +208,26 @@ def plan_kinematics(surface, X_LO_start, plane_path, *, speed: float = 0.02,
     q_dot = np.gradient(q, t, axis=0)
     c_dot = np.column_stack([x_dot, np.zeros(len(t))])
     return PlanKinematics(t, R, p, c, q, c_dot, omega, v_q, q_dot)
+
+
+def _sphere_kinematics(r: float, X_LO_start, dense, t, x_dot) -> PlanKinematics:
+    """:func:`plan_kinematics` for a sphere of radius ``r`` about O's origin, in closed form:
+    its centre stays ``r`` above the contact, and each step of a straight segment turns it by
+    ``z x dx / r`` (turns about one axis compose exactly, and the vertices are samples), so
+    ``omega = z x x_dot / r`` and the upper contact is ``r`` above the centre."""
+    dx = np.diff(dense, axis=0)
+    steps = exp_so3_many(np.column_stack([-dx[:, 1], dx[:, 0], np.zeros(len(dx))]) / r)
+    R = np.empty((len(t), 3, 3))
+    R[0] = X_LO_start.rotation().matrix()
+    for k, step in enumerate(steps):
+        R[k + 1] = step @ R[k]
+    zeros = np.zeros(len(t))
+    c = np.column_stack([dense, zeros])
+    p = c + [0.0, 0.0, r]
+    q = p + [0.0, 0.0, r]
+    omega = np.column_stack([-x_dot[:, 1], x_dot[:, 0], zeros]) / r
+    return PlanKinematics(t, R, p, c, q, np.column_stack([x_dot, zeros]), omega,
+                          np.cross(omega, q - c), np.gradient(q, t, axis=0))
 
 
 @dataclass
@@ -928,9 +953,11 @@ PAD_ACCELERATION = 200.0
 RELATIVE_SPIN_RATE = 2.0
 
 
+@functools.cache
 def _gripper_plant():
     """The gripper alone, flange welded to the world, continuous time: its six positions are
-    (upper crank, upper jaw, upper pad, lower crank, lower jaw, lower pad)."""
+    (upper crank, upper jaw, upper pad, lower crank, lower jaw, lower pad).  Parsed once
+    (it is read, never changed: :func:`time_scale` reads its velocity limits)."""
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import MultibodyPlant
 

@@ -5,8 +5,9 @@ without spin) follows the plan's X_LO(t)."""
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from scipy.integrate import solve_ivp
+from scipy.spatial.transform import Rotation
 
 from drake_dxgrip.errors import PlanningError
 from drake_dxgrip.geometry import Ellipsoid, Sphere
@@ -97,6 +98,27 @@ def test_object_between_the_mapped_pads_follows_the_plan(final_lower_pad):
         first, last, _ = traj.phases[-1]
         assert np.abs(traj.kinematics.p_LO[first:last + 1] - traj.kinematics.p_LO[last]).max() \
             == 0.0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_spheres_plan_in_closed_form_is_the_integrated_rolling(seed):
+    """plan_kinematics's closed form for a Sphere against the general path (Montana's
+    equations integrated, on the same sphere as an Ellipsoid with equal axes), from random
+    orientations along a random polyline; and the sphere mapped onto the pads follows its
+    plan between the planes (the independent integration above)."""
+    rng = np.random.default_rng(seed)
+    r = rng.uniform(0.015, 0.03)
+    c0 = rng.uniform(-0.003, 0.003, 2)
+    X_LO = RigidTransform(RotationMatrix(Rotation.random(random_state=seed).as_matrix()),
+                          [*c0, r])
+    path = np.vstack([c0, c0 + np.cumsum(rng.uniform(-0.006, 0.006, (4, 2)), axis=0)])
+    closed = plan_kinematics(Sphere(r), X_LO, path, speed=0.03, step=2e-4)
+    rolled = plan_kinematics(Ellipsoid(r, r, r), X_LO, path, speed=0.03, step=2e-4)
+    for name in ("t", "R_LO", "p_LO", "c_L", "q_L", "c_dot", "omega_L", "v_q", "q_dot"):
+        np.testing.assert_allclose(getattr(closed, name), getattr(rolled, name), rtol=0,
+                                   atol=1e-9, err_msg=name)
+    traj = map_plan(Sphere(r), X_LO, path, offset0=0.012, speed=0.03, step=1e-4)
+    _check_follows(Sphere(r), X_LO, traj)
 
 
 def _loop(radius=0.012, corners=13):
