@@ -174,8 +174,9 @@ def planned_objects(count: int, seed: int = 0) -> list[str]:
 #: side and on the end of its long axis.
 PLANNED_STARTS = ((90.0, 0.0, 0.0), (0.0, 90.0, 0.0))
 #: The Fig. 16 cone's start orientations R_FO (rpy, degrees) for ``--cone``: explore_cone's
-#: (its axis horizontal, resting on the crease), the same turned 45 deg about the pad normal,
-#: and tilted 20 deg further (the apex lower).
+#: (its axis horizontal, held on the crease: the lower contact's normal 89 deg from the axis
+#: once grasped), the same turned 45 deg about the pad normal, and tilted by 20 deg (on the
+#: spherical part, the normal 68 deg from the axis).
 CONE_STARTS = ((90.0, 0.0, 0.0), (90.0, 0.0, 45.0), (110.0, 0.0, 0.0))
 #: The cone's tactile runs start their jaws as bench_exploration's own tactile cone run.
 CONE_TACTILE_GRASP = "grasp: {initial_separation: 0.0505}"
