@@ -178,7 +178,7 @@ def plan_kinematics(surface, X_LO_start, plane_path, *, speed: float = 0.02,
         times.append(t[1:])
         x_dot.append(np.outer(rate[1:] * lengths[i], seg[i] / lengths[i]))
     dense, t, x_dot = np.vstack(dense), np.concatenate(times), np.vstack(x_dot)
-    start = state_from_pose(surface, X_LO_start, resting_tolerance=1e-6)
+    start = state_from_pose(surface, X_LO_start, resting_tolerance=1e-6)  # it rests on L
     if isinstance(surface, Sphere):
         return _sphere_kinematics(surface.r, X_LO_start, dense, t, x_dot)
     rolled = roll_from_state(surface, start, dense, rtol=1e-11, atol=1e-13)

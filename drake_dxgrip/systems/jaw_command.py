@@ -45,13 +45,10 @@ class JawCommand(LeafSystem):
         self._angles = self.DeclareVectorInputPort("pad_angles", 2)
         self._rates = self.DeclareVectorInputPort("pad_rates", 2)
         self._offset_rate = self.DeclareVectorInputPort("offset_rate", 1)
-        desired = self.DeclareVectorOutputPort("desired_state", 8, self._calc)
-        # From the cranks of the desired state (its cached value: the plant's actuation has
-        # evaluated it already at every step), not computed again.
+        self.DeclareVectorOutputPort("desired_state", 8, self._calc)
         self.DeclareVectorOutputPort(
-            "beyond_limits", 1, lambda c, out: out.SetFromVector(
-                [float(not cranks_within_limits(*desired.Eval(c)[:2]))]),
-            prerequisites_of_calc={desired.cache_entry().ticket()})
+            "beyond_limits", 1,
+            lambda c, out: out.SetFromVector([float(not cranks_within_limits(*self._cranks(c)))]))
 
     def _cranks(self, context):
         return crank_angles_for(self._sep.Eval(context)[0], self._off.Eval(context)[0],
