@@ -18,7 +18,7 @@ from drake_dxgrip.geometry import (
 )
 from drake_dxgrip.geometry.harmonics import n_coefficients
 from drake_dxgrip.geometry.lattice import fibonacci_directions
-from drake_dxgrip.geometry.rotations import exp_so3
+from drake_dxgrip.geometry.rotations import exp_so3, log_so3
 
 Y00 = 1.0 / np.sqrt(4.0 * np.pi)
 
@@ -339,3 +339,18 @@ def test_exp_so3_and_fibonacci_directions():
     d = fibonacci_directions(2000)
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
     assert np.linalg.norm(d.mean(axis=0)) < 1e-3  # spread evenly
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-4, 0.3, 2.0, 3.1])
+def test_log_so3_inverts_exp_so3_below_pi(angle):
+    """The rotation vector of exp([w]x) is w (scipy's rotation vector independently), from
+    the identity and the small angles of one reconstructor update to nearly a half turn."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(int(angle * 1e3))
+    axis = rng.normal(size=3)
+    w = angle * axis / np.linalg.norm(axis)
+    R = exp_so3(w, 1.0)
+    np.testing.assert_allclose(log_so3(R), w, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(log_so3(R), Rotation.from_matrix(R).as_rotvec(), rtol=0,
+                               atol=1e-10)
