@@ -21,7 +21,8 @@ step) beside it.
     python benchmarks/bench_exploration.py --speed 4 [--speed-duration 6]
 
 ``--planned N`` prints only the gaits' table instead (issue 14, part 2): the planned gait
-(``explore_planned``, ``explore_planned_tactile``, 10 s) against the figure-eight's
+(``explore_planned``, ``explore_planned_tactile``, 10 s) and the directed figure-eights
+(``explore_directed``, ``explore_directed_tactile``, 10 s) against the figure-eight's
 (``explore``, ``explore_tactile``, cut to the same 10 s) on the scenario's ellipsoid and N
 more drawn at random (seeded: semi-axes 20-35 mm, aspect at most 1.7), and on the scenario's
 ellipsoid from two more start orientations, two runs side by side, with the median and worst
@@ -188,7 +189,7 @@ def _run_gait(job):
     from drake_dxgrip.scenario import load_named_station_scenario
 
     fields = [f"object: '{spec}'"] + ([f"R_FO_rpy_deg: {list(rpy)}"] if rpy else [])
-    if reach is not None and "planned" in name:
+    if reach is not None and "planned" in name:  # the planned gait's rolls only
         fields.append(f"exploration: {{planned_reach: {reach}}}")
     if spec == "cone_sphere" and "tactile" in name:
         fields.append(CONE_TACTILE_GRASP)
@@ -216,11 +217,12 @@ def cone_table(duration: float, reach: float | None = None) -> int:
 
 
 def gaits_table(objects, duration: float, reach: float | None, targets) -> int:
-    """The two gaits, exact and tactile, on ``objects`` ((spec, R_FO rpy or None)), two runs
-    side by side; returns the number of planned runs that miss ``targets`` (exact,
-    tactile)."""
+    """The three gaits, exact and tactile, on ``objects`` ((spec, R_FO rpy or None)), two runs
+    side by side; returns the number of planned and directed runs that miss ``targets``
+    (exact, tactile)."""
     gaits = (("figure-eight", "explore", "explore_tactile"),
-             ("planned", "explore_planned", "explore_planned_tactile"))
+             ("planned", "explore_planned", "explore_planned_tactile"),
+             ("directed", "explore_directed", "explore_directed_tactile"))
     jobs = [(name, spec, duration, reach) for spec in objects for _, *names in gaits
             for name in names]
     start = time.perf_counter()
@@ -243,12 +245,12 @@ def gaits_table(objects, duration: float, reach: float | None, targets) -> int:
                 s = rows[(name, spec, duration, reach)]
                 if "error" in s or "rms_radial_error_rel" not in s:
                     cells.append(f"{'failed':>24s}")
-                    missed += label == "planned"
+                    missed += label != "figure-eight"
                     continue
                 err, drift = s["rms_radial_error_rel"], np.degrees(s["pose_drift_angle_rad"])
                 columns.setdefault(name, []).append((err, drift, s["realtime_rate"] or 0.0))
                 lost = "L" if s["grasp_lost_at_s"] is not None else " "
-                missed += label == "planned" and (err > target or lost == "L")
+                missed += label != "figure-eight" and (err > target or lost == "L")
                 cells.append(f"{100 * err:6.2f}% {drift:4.1f}d {s['realtime_rate']:4.2f}x"
                              f"{lost:>2s}".rjust(24))
         label = spec[0] + ("" if spec[1] is None else
@@ -265,8 +267,9 @@ def gaits_table(objects, duration: float, reach: float | None, targets) -> int:
         print(f"{stat:44s} " + " ".join(cells))
     print("each cell: rms radial error of the fit (relative to the mean radius), the pose "
           "estimate's drift at the end (deg), the real-time rate with another run beside it, "
-          "L if the grasp was lost; failed: no fit (the run's fit_error).  Targets (planned, "
-          f"in {duration:g} s): {100 * targets[0]:g} % exact, {100 * targets[1]:g} % tactile.")
+          "L if the grasp was lost; failed: no fit (the run's fit_error).  Targets (planned and "
+          f"directed, in {duration:g} s): {100 * targets[0]:g} % exact, "
+          f"{100 * targets[1]:g} % tactile.")
     return missed
 
 
@@ -279,7 +282,7 @@ def main(argv=None) -> int:
                              "(seeded), exploration against the bare station")
     parser.add_argument("--speed-duration", type=float, default=6.0)
     parser.add_argument("--planned", type=int, default=None, metavar="N",
-                        help="only the gaits' table: the planned gait against the "
+                        help="only the gaits' table: the planned and directed gaits against the "
                              "figure-eight on the scenario's ellipsoid and N random ones")
     parser.add_argument("--planned-duration", type=float, default=10.0)
     parser.add_argument("--planned-reach", type=float, default=None,

@@ -26,7 +26,8 @@ Layers, lowest first; a module imports only from its own layer and the ones belo
    roll, explore), :mod:`~drake_dxgrip.execution` (a plan executed by the gripper, on the
    runs' simulator and grasp watch, open loop or closed on the measured pose),
    :mod:`~drake_dxgrip.planned_exploration` (exploration whose every roll is planned on
-   what the samples so far say, on the runs' simulator and the execution's command source),
+   what the samples so far say, on the runs' simulator and the execution's command source,
+   and the ``SweepPlanner`` system that aims the figure-eight gait's loops the same way),
    :mod:`~drake_dxgrip.pipeline` (explore, reconstruct, plan on the reconstruction,
    execute), :mod:`~drake_dxgrip.sweep` (the pipeline over a grid or random sample of
    cells, on a process pool or Ray, into a resumable table),

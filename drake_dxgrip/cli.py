@@ -11,10 +11,11 @@ Subcommands:
   (``--object SPEC``, ``--duration``, ``--meshcat`` on localhost, ``--meshcat-host HOST``,
   ``--wait``, ``--html out.html``, ``--json``); a scenario with a ``conveyor`` is paper mode C
   (the pads' rims move a flat part; measured against the rim kinematics).
-- ``dxgrip explore [SCENARIO.yaml] [--scenario explore|explore_tactile|explore_planned|NAME]``:
-  roll an object between the pads (the figure-eight gait, or rolls planned on what is known
-  so far), estimate its pose, fit its shape (``--out recon.npz``, ``--mesh
-  recon.obj``, ``--plot``, ``--html``, ``--json``: samples, coverage, accuracy, pose drift).
+- ``dxgrip explore [SCENARIO.yaml] [--scenario explore|explore_planned|explore_directed|NAME]``:
+  roll an object between the pads (the figure-eight gait, rolls planned on what is known so
+  far, or figure-eights directed at it), estimate its pose, fit its shape (``--out
+  recon.npz``, ``--mesh recon.obj``, ``--plot``, ``--html``, ``--json``: samples, coverage,
+  accuracy, pose drift).
 - ``dxgrip execute [--scenario NAME] [--goal-rpy-deg R P Y] [--goal-contact X Y]
   [--closed-loop off|mocap|estimate]``: plan a rolling manoeuvre on the gripper, map it onto
   the jaws and pads and execute it in the station, open loop or correcting it from the
@@ -772,7 +773,8 @@ def build_parser() -> argparse.ArgumentParser:
                            "models/scenarios/station.yaml (default: explore; explore_tactile "
                            "senses the contacts from the force/torque sensors; explore_planned "
                            "and explore_planned_tactile plan every roll on what is known so "
-                           "far; explore_cone; `dxgrip scenarios` lists them)",
+                           "far; explore_directed and explore_directed_tactile direct every "
+                           "figure-eight at it; explore_cone; `dxgrip scenarios` lists them)",
                        _OBJECT_HELP + "; a mesh has no radial function, so no accuracy "
                                       "figures")
     ex.add_argument("--out", help="write the reconstruction (coefficients, settings) .npz")

@@ -57,8 +57,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from drake_dxgrip.errors import ExplorationError, PlanningError, ReconstructionError
 from drake_dxgrip.execution import _relative_spin, _Rz, add_commanded_station
@@ -79,10 +80,11 @@ from drake_dxgrip.runs import (
 )
 from drake_dxgrip.scenario import check_grasp_can_form
 from drake_dxgrip.station import AddShapeReconstructor, export_all_outputs
+from drake_dxgrip.systems.exploration_gait import figure_eight
 from drake_dxgrip.systems.shape_reconstructor import SampleRecorder
 
-__all__ = ["QuadricModel", "choose_roll", "predicted_rolls", "run_planned_exploration",
-           "unknown_ness"]
+__all__ = ["QuadricModel", "SweepPlanner", "choose_roll", "path_values", "predicted_rolls",
+           "rolled_along", "run_planned_exploration", "unknown_ness"]
 
 #: Directions whose unknown-ness is scored (a Fibonacci set in E).
 SCORED_DIRECTIONS = 600
@@ -195,17 +197,26 @@ def predicted_rolls(model: QuadricModel, R_LE: np.ndarray, s: np.ndarray,
     about its centre that way, without slip at either contact: its centre moves by ``s`` and,
     the contact being the centre's height ``h(n)`` below it, it turns at ``z x v / h(n)``
     (``v`` the centre's velocity); so only the support ``h(n) = sqrt(n^T B n)`` of the model
-    enters.  The Lie midpoint rule in ``steps`` equal steps."""
+    enters.  The Lie midpoint rule in ``steps`` equal steps (:func:`rolled_along`)."""
     s = np.atleast_2d(np.asarray(s, float))
-    k = len(s)
-    turn = np.column_stack([-s[:, 1], s[:, 0], np.zeros(k)]) / steps  # z x s per step
+    return rolled_along(model, R_LE, np.repeat((s / steps)[:, None, :], steps, axis=1))
 
-    def rate(R):
-        return turn / model.heights(-R[:, 2, :])[:, None]
 
+def rolled_along(model: QuadricModel, R_LE: np.ndarray, steps_L: np.ndarray) -> np.ndarray:
+    """``R_LE`` (3, 3) along paths of E's origin given by their steps ``steps_L`` (k, m, 2) m
+    in L (each step straight), rolled as in :func:`predicted_rolls`: (k, m + 1, 3, 3), the
+    first the start.  The Lie midpoint rule, one step per step of the path."""
+    steps_L = np.asarray(steps_L, float)
+    k = len(steps_L)
     R = np.repeat(np.asarray(R_LE, float)[None], k, axis=0)
     out = [R]
-    for _ in range(steps):
+    for j in range(steps_L.shape[1]):
+        ds = steps_L[:, j]
+        turn = np.column_stack([-ds[:, 1], ds[:, 0], np.zeros(k)])  # z x ds
+
+        def rate(R, turn=turn):
+            return turn / model.heights(-R[:, 2, :])[:, None]
+
         R = exp_so3_many(rate(exp_so3_many(0.5 * rate(R)) @ R)) @ R
         out.append(R)
     return np.stack(out, axis=1)
@@ -251,6 +262,36 @@ def _within(distances: np.ndarray, limit: float) -> np.ndarray:
     start = distances[:, 0]
     bound = np.maximum(start, limit)
     return (distances.max(axis=1) <= bound + 1e-12) & (distances[:, -1] <= limit)
+
+
+def path_values(model: QuadricModel, R: np.ndarray, unknown: np.ndarray,
+                directions_E: np.ndarray, visited_E: np.ndarray | None) -> np.ndarray:
+    """What each of the paths of orientations ``R`` (k, m + 1, 3, 3) of E in L on ``model``
+    between the pads is worth (:func:`choose_roll`): the unknown-ness (``unknown``, of
+    ``directions_E`` (n, 3)) of the directions it brings within :data:`FOOTPRINT` of either
+    contact, plus :data:`FRONTIER_WEIGHT` times its progress towards the unknown beyond it
+    (how much more unknown-ness lies near the contacts' directions at its end than near any
+    of ``visited_E`` (m', 3), unit, or its start); or, when no path has any of either, the
+    unknown-ness near the contacts' directions at its end.  Returns (k,)."""
+    n_lower = -R[:, :, 2, :]  # -z_L in E: the outward normal at the lower contact
+    p = model.contact_points(n_lower.reshape(-1, 3)).reshape(n_lower.shape)
+    d = p / np.linalg.norm(p, axis=2, keepdims=True)  # the lower sample's direction; the
+    cos_footprint = math.cos(FOOTPRINT)               # upper's is -d (a centred model)
+    spread = 1.0 - math.cos(FRONTIER_ANGLE)
+
+    def pull(d_k):  # the unknown-ness near the contacts' directions d_k (m, 3), both contacts
+        c = d_k @ directions_E.T
+        return (np.exp((c - 1.0) / spread) + np.exp((-c - 1.0) / spread)) @ unknown
+
+    visited = d[:1, 0] if visited_E is None else np.vstack([d[:1, 0], visited_E])
+    record = pull(visited).max()
+    pulls = np.maximum(pull(d[:, -1]) - record, 0.0)
+    values = np.array([float(unknown[(np.abs(d[i] @ directions_E.T) > cos_footprint)
+                                     .any(axis=0)].sum()) for i in range(len(R))])
+    values = values + FRONTIER_WEIGHT * pulls
+    if not values.max() > 0.0:  # nothing new within reach: as near the unknown as it goes
+        values = pull(d[:, -1])
+    return values
 
 
 def choose_roll(R_LE: np.ndarray, x_L: np.ndarray, u_L: np.ndarray, model: QuadricModel,
@@ -310,28 +351,29 @@ def choose_roll(R_LE: np.ndarray, x_L: np.ndarray, u_L: np.ndarray, model: Quadr
                            np.linalg.norm(upper[:, -1], axis=1) / upper_reach)
         return [(0.0, ends[i], lower[i, -1], True) for i in np.argsort(worst)]
     ends, s, R, lower = ends[inside], s[inside], R[inside], lower[inside]
-    n_lower = -R[:, :, 2, :]  # -z_L in E: the outward normal at the lower contact
-    p = model.contact_points(n_lower.reshape(-1, 3)).reshape(n_lower.shape)
-    d = p / np.linalg.norm(p, axis=2, keepdims=True)  # the lower sample's direction; the
-    cos_footprint = math.cos(FOOTPRINT)               # upper's is -d (a centred model)
-    spread = 1.0 - math.cos(FRONTIER_ANGLE)
-
-    def pull(d_k):  # the unknown-ness near the contacts' directions d_k (m, 3), both contacts
-        c = d_k @ directions_E.T
-        return (np.exp((c - 1.0) / spread) + np.exp((-c - 1.0) / spread)) @ unknown
-
-    visited = d[:1, 0] if visited_E is None else np.vstack([d[:1, 0], visited_E])
-    record = pull(visited).max()
-    pulls = np.maximum(pull(d[:, -1]) - record, 0.0)
     paths = np.linalg.norm(np.diff(lower, axis=1), axis=2).sum(axis=1)
-    values = np.array([float(unknown[(np.abs(d[i] @ directions_E.T) > cos_footprint)
-                                     .any(axis=0)].sum()) for i in range(len(ends))])
-    values = values + FRONTIER_WEIGHT * pulls
-    if not values.max() > 0.0:  # nothing new within reach: as near the unknown as it goes
-        values = pull(d[:, -1])
+    values = path_values(model, R, unknown, directions_E, visited_E)
     times = np.maximum(paths, lengths[keep][inside]) / speed + STOP_COST
     order = np.argsort(-values / times, kind="stable")
     return [(float(values[i] / times[i]), ends[i], lower[i, -1], False) for i in order]
+
+
+def lower_pad_frame(plant, plant_context) -> tuple[RigidTransform, float]:
+    """The lower pad's turned frame L in W (origin the pad's centre on its surface, z its
+    normal, x and y the flange's turned by the pad's angle) and that angle (rad), from the
+    robot's own joints."""
+    phi = float(plant.GetJointByName("lower_pad_joint").get_angle(plant_context))
+    X_SG = RigidTransform([0.0, 0.0, dxgrip_geometry().sensor_height])
+    X_WG = plant.GetBodyByName("lower_ft_sensor").EvalPoseInWorld(plant_context) @ X_SG
+    return X_WG @ RigidTransform(_Rz(phi)), phi
+
+
+def half_width_and_offset(plant, plant_context) -> tuple[float, float]:
+    """Half the jaws' separation and their offset (m), from the cranks' angles."""
+    separation, offset = separation_and_offset(
+        plant.GetJointByName("upper_crank_joint").get_angle(plant_context),
+        plant.GetJointByName("lower_crank_joint").get_angle(plant_context))
+    return 0.5 * float(separation), float(offset)
 
 
 def run_planned_exploration(scenario, *, duration: float | None = None, meshcat=None,
@@ -364,10 +406,7 @@ def run_planned_exploration(scenario, *, duration: float | None = None, meshcat=
     plant_context = plant.GetMyContextFromRoot(context)
     recon_context = recon.GetMyContextFromRoot(context)
     body = plant.GetBodyByName("object")
-    lower_joint = plant.GetJointByName("lower_pad_joint")
     count_port = recon.GetOutputPort("sample_count")
-    g = dxgrip_geometry()
-    X_SG = RigidTransform([0.0, 0.0, g.sensor_height])
     directions_E = fibonacci_directions(SCORED_DIRECTIONS)
     poses, history, moves = {}, [], []
     watch = _GraspWatch(diagram, plant, scenario, grasp, stop_when_lost=True)
@@ -379,17 +418,6 @@ def run_planned_exploration(scenario, *, duration: float | None = None, meshcat=
     def record_history(t):
         history.append((t, int(count_port.Eval(recon_context)[0])))
         return False
-
-    def X_WL_now():
-        phi = float(lower_joint.get_angle(plant_context))
-        X_WG = plant.GetBodyByName("lower_ft_sensor").EvalPoseInWorld(plant_context) @ X_SG
-        return X_WG @ RigidTransform(_Rz(phi)), phi
-
-    def half_width_and_offset() -> tuple[float, float]:
-        separation, offset = separation_and_offset(
-            plant.GetJointByName("upper_crank_joint").get_angle(plant_context),
-            plant.GetJointByName("lower_crank_joint").get_angle(plant_context))
-        return 0.5 * float(separation), float(offset)
 
     simulator.set_monitor(monitor)
     start = time.perf_counter()
@@ -409,12 +437,12 @@ def run_planned_exploration(scenario, *, duration: float | None = None, meshcat=
         while context.get_time() < total - 1e-9 and watch.lost_at is None \
                 and watch.empty_at is None:
             began = time.perf_counter()
-            X_WL, phi = X_WL_now()
+            X_WL, phi = lower_pad_frame(plant, plant_context)
             X_WE = recon.GetOutputPort("estimated_pose").Eval(recon_context)
             points = recorder.points_E
             planning_fit.add(points[n_added:])
             n_added = len(points)
-            height, offset = half_width_and_offset()
+            height, offset = half_width_and_offset(plant, plant_context)
             X_LE = X_WL.inverse() @ X_WE
             R_LE, x_L = X_LE.rotation().matrix(), X_LE.translation()[:2]
             model = QuadricModel.from_points(points, height).scaled_to(-R_LE[2], height)
@@ -484,3 +512,105 @@ def run_planned_exploration(scenario, *, duration: float | None = None, meshcat=
     result.planned_moves = moves
     result.planning_time = planning
     return result
+
+
+#: Candidate orientations of a directed figure-eight (evenly over the full turn: the
+#: figure-eight turned by pi rolls the object the opposite way).
+SWEEP_CANDIDATES = 24
+#: Figure-eights predicted ahead for each candidate (the net roll of one, some 13 deg on a
+#: 25 mm sphere with 8.5 mm lobes, is what carries the contacts on; its lobes sweep about as
+#: far again either side).
+SWEEP_LOOKAHEAD = 2
+
+
+class SweepPlanner(LeafSystem):
+    """Chooses the orientation of every figure-eight of the exploration gait from what is
+    known so far (``exploration.gait: directed``).
+
+    .. pydrake_system::
+
+        name: SweepPlanner
+        input_ports:
+        - state
+        - estimated_pose
+        output_ports:
+        - sweep_orientation
+
+    It is the reconstructor's sample sink (:meth:`add`, forwarding every sample to ``sink``)
+    and keeps a degree-:data:`PLANNING_DEGREE` fit of them.  ``sweep_orientation`` (1,) rad:
+    the orientation ``theta`` in the lower pad's turned frame L of the next figure-eight of an
+    :class:`~drake_dxgrip.systems.exploration_gait.ExplorationController` (which evaluates
+    it as each figure-eight begins), or NaN before there are samples.  Each of
+    :data:`SWEEP_CANDIDATES` orientations is predicted on the :class:`QuadricModel` of the
+    samples (:data:`SWEEP_LOOKAHEAD` figure-eights of E's origin, from the pose estimate
+    ``estimated_pose`` X_WE and the lower pad's frame, both from ``state``, the plant's:
+    :func:`rolled_along`) and valued as the planned gait values its rolls
+    (:func:`path_values`: the unknown-ness the contacts touch, plus their progress towards the
+    unknown).  Every choice is kept in :attr:`choices`, and the wall-clock seconds spent
+    choosing in :attr:`planning_time`.
+
+    The frame L turns with the pads, and while both turn together the object turns with
+    them: the orientation the figure-eight begins from in L is the one it has when chosen.
+    """
+
+    def __init__(self, plant, sink=None, *, lobe_radius: float, degree: int = 4,
+                 smoothness_order: int = 1, regularization=1e-6,
+                 weighting: str = "directions"):
+        super().__init__()
+        if not lobe_radius > 0:
+            raise ExplorationError(f"lobe_radius {lobe_radius} m must be positive")
+        self._plant, self._sink = plant, sink
+        self._scratch = plant.CreateDefaultContext()
+        self._recorder = SampleRecorder()
+        self._fit = OnlineSphericalHarmonicFit(max(PLANNING_DEGREE, degree), smoothness_order)
+        self._regularization, self._weighting = regularization, weighting
+        self._n_fitted = 0
+        self._directions_E = fibonacci_directions(SCORED_DIRECTIONS)
+        # The centre's steps along SWEEP_LOOKAHEAD figure-eights at theta = 0 (1 mm apart).
+        length = 4.0 * math.pi * lobe_radius
+        n = int(math.ceil(length / PREDICTION_STEP))
+        loop = np.array([figure_eight(s, lobe_radius)[0]
+                         for s in np.linspace(0.0, length, n + 1)])
+        self._steps0 = np.tile(np.diff(loop, axis=0), (SWEEP_LOOKAHEAD, 1))
+        self.choices: list[dict] = []
+        self.planning_time = 0.0
+        self._state_port = self.DeclareVectorInputPort("state", plant.num_multibody_states())
+        self._pose_port = self.DeclareAbstractInputPort(
+            "estimated_pose", AbstractValue.Make(RigidTransform()))
+        self.DeclareVectorOutputPort("sweep_orientation", 1, self._calc_orientation)
+
+    def add(self, points_E) -> None:
+        """The reconstructor's samples (k, 3) in E, m."""
+        self._recorder.add(points_E)
+        if self._sink is not None:
+            self._sink.add(points_E)
+
+    def _calc_orientation(self, context, output) -> None:
+        points = self._recorder.points_E
+        if not len(points):
+            output.SetFromVector([np.nan])
+            return
+        began = time.perf_counter()
+        self._fit.add(points[self._n_fitted:])
+        self._n_fitted = len(points)
+        plant, scratch = self._plant, self._scratch
+        plant.SetPositionsAndVelocities(scratch, self._state_port.Eval(context))
+        X_WL, _ = lower_pad_frame(plant, scratch)
+        height, _ = half_width_and_offset(plant, scratch)
+        X_LE = X_WL.inverse() @ self._pose_port.Eval(context)
+        R_LE = X_LE.rotation().matrix()
+        model = QuadricModel.from_points(points, height).scaled_to(-R_LE[2], height)
+        unknown, kind = unknown_ness(self._fit, self._regularization, self._weighting,
+                                     self._directions_E, points)
+        thetas = 2.0 * np.pi * np.arange(SWEEP_CANDIDATES) / SWEEP_CANDIDATES
+        c, s = np.cos(thetas), np.sin(thetas)
+        rot = np.stack([np.column_stack([c, -s]), np.column_stack([s, c])], axis=1)
+        R = rolled_along(model, R_LE, np.einsum("kij,mj->kmi", rot, self._steps0))
+        visited = points[::VISITED_STRIDE]
+        values = path_values(model, R, unknown, self._directions_E,
+                             visited / np.linalg.norm(visited, axis=1, keepdims=True))
+        best = int(np.argmax(values))
+        self.choices.append({"t_s": context.get_time(), "theta_rad": float(thetas[best]),
+                             "value": float(values[best]), "unknown": kind})
+        self.planning_time += time.perf_counter() - began
+        output.SetFromVector([thetas[best]])

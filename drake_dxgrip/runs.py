@@ -425,7 +425,9 @@ class ExplorationResult(GraspOutcome):
     # The planned gait (drake_dxgrip.planned_exploration): every roll chosen (its time, the
     # start and end of E's origin and the lower contact's predicted end in L, m, its value,
     # whether it rolled back, its duration and the upper pad's spin) or why the gait
-    # stopped, and the wall-clock seconds spent choosing and mapping them.
+    # stopped, and the wall-clock seconds spent choosing and mapping them.  The directed
+    # gait: every figure-eight's orientation chosen (its time, theta_rad in L, its value,
+    # the unknown-ness's kind), and the seconds spent choosing them.
     planned_moves: list = field(default_factory=list)
     planning_time: float = 0.0
 
@@ -520,9 +522,13 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     with _MeshcatSession(meshcat, plant, plant_context):
         advance(simulator, total, chunk=0.5, progress=progress, after_chunk=record_history)
     wall = time.perf_counter() - start
-    return finish_exploration(scenario, simulator, recon, recorder, poses, watch, grasp,
-                              wall=wall, history=history,
-                              beyond_at=beyond[0] if beyond else None)
+    result = finish_exploration(scenario, simulator, recon, recorder, poses, watch, grasp,
+                                wall=wall, history=history,
+                                beyond_at=beyond[0] if beyond else None)
+    if e.gait == "directed":  # the figure-eights' orientations, as chosen
+        planner = diagram.GetSubsystemByName("sweep_planner")
+        result.planned_moves, result.planning_time = planner.choices, planner.planning_time
+    return result
 
 
 def finish_exploration(scenario, simulator, recon, recorder, poses: dict, watch, grasp, *,

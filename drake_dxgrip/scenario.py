@@ -133,6 +133,8 @@ class ExplorationSpec:
     # planned_reach (m) of the lower pad's centre, with planned_hold (s) at rest after each,
     # until the time is up or no direction's posterior standard deviation of the radius
     # exceeds its median over the sampled directions by planned_std_threshold (m; 0: never).
+    # "directed": the figure-eight gait with every figure-eight's orientation chosen from the
+    # pose estimate and the posterior so far (drake_dxgrip.planned_exploration.SweepPlanner).
     gait: str = "figure_eight"
     planned_reach: float = 0.012
     planned_hold: float = 0.05
@@ -140,7 +142,7 @@ class ExplorationSpec:
 
 
 #: The exploration gaits (``exploration.gait``).
-EXPLORATION_GAITS = ("figure_eight", "planned")
+EXPLORATION_GAITS = ("figure_eight", "planned", "directed")
 
 #: The sources of the measured pose ``execution.closed_loop.mode`` takes ("off": open loop).
 CLOSED_LOOP_MODES = ("off", "mocap", "estimate")

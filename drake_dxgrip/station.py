@@ -475,8 +475,11 @@ def MakeExplorationDiagram(scenario: StationScenario, sink=None, meshcat=None):
     Everything follows ``scenario.exploration``: the contact source (``contacts``), the gait
     (:class:`~drake_dxgrip.systems.exploration_gait.ExplorationController`, seeded with
     ``seed``, driving the station's external jaw offset and pad inputs from the tactile
-    centroids), and the reconstructor's start time, degree, smoothness, regularization and
-    weighting.
+    centroids; with ``gait: directed`` a
+    :class:`~drake_dxgrip.planned_exploration.SweepPlanner` named ``sweep_planner``, fed the
+    plant's state and the reconstructor's pose estimate and samples, chooses every
+    figure-eight's orientation), and the reconstructor's start time, degree, smoothness,
+    regularization and weighting.
 
     Parameters
     ----------
@@ -509,11 +512,26 @@ def MakeExplorationDiagram(scenario: StationScenario, sink=None, meshcat=None):
     for port in ("offset", "pad_angles", "pad_rates"):
         builder.Connect(controller.GetOutputPort(port), station.GetInputPort(f"jaw.{port}"))
     builder.ExportOutput(controller.GetOutputPort("path_point_P"), "explorer.path_point_P")
+    planner = None
+    if e.gait == "directed":  # every figure-eight's orientation chosen from what is known
+        from drake_dxgrip.planned_exploration import SweepPlanner
+
+        planner = builder.AddNamedSystem("sweep_planner", SweepPlanner(
+            station.GetSubsystemByName("plant"), sink, lobe_radius=0.5 * e.sweep_radius,
+            degree=e.degree, smoothness_order=e.smoothness_order,
+            regularization=check_regularization(e.regularization), weighting=e.weighting))
+        builder.Connect(station.GetOutputPort("plant.state"), planner.GetInputPort("state"))
+        builder.Connect(planner.GetOutputPort("sweep_orientation"),
+                        controller.GetInputPort("sweep_orientation"))
+        sink = planner
     recon = AddShapeReconstructor(
         builder, station, sink, use_tactile=e.contacts == "tactile",
         period=period * e.update_steps, sample_every=e.sample_steps,
         start_time=e.start_time, degree=e.degree, smoothness_order=e.smoothness_order,
         regularization=check_regularization(e.regularization), weighting=e.weighting)
+    if planner is not None:
+        builder.Connect(recon.GetOutputPort("estimated_pose"),
+                        planner.GetInputPort("estimated_pose"))
     export_all_outputs(builder, station)
     export_all_outputs(builder, recon, "reconstructor.")
     diagram = builder.Build()

@@ -146,7 +146,7 @@ def test_the_gait_and_its_settings_are_checked():
     bad = dataclasses.replace(scenario, exploration=dataclasses.replace(
         scenario.exploration, gait="zigzag"))
     with pytest.raises(ScenarioError, match="exploration.gait' must be one of figure_eight, "
-                                            "planned, got 'zigzag'"):
+                                            "planned, directed, got 'zigzag'"):
         validate_station_scenario(bad)
     bad = dataclasses.replace(scenario, exploration=dataclasses.replace(
         scenario.exploration, planned_reach=0.03))
@@ -183,16 +183,21 @@ def test_ten_seconds_of_planned_exploration_reconstruct_the_ellipsoid_from_sever
 
 
 @pytest.mark.slow
-def test_planned_exploration_with_tactile_sensing_beats_the_figure_eight():
-    """From tactile sensing the planned gait misses issue 14's 2 % in 10 s (2.55 % measured,
-    README), but it does better than the figure-eight gait over the same 10 s on the same
-    ellipsoid and sensors (3.56 %), both against the closed-form ellipsoid."""
+def test_planned_and_directed_exploration_with_tactile_sensing_beat_the_figure_eight():
+    """From tactile sensing the planned gait misses issue 14's 2 % in 10 s (1.82 % measured
+    here, 1.0-4.7 % on other ellipsoids, README); the directed figure-eights give 1.25 %
+    (1.2-3.2 % over four seeds and four more starts).  Both do better than the figure-eight
+    gait over the same 10 s on the same ellipsoid and sensors (3.70 %), all against the
+    closed-form ellipsoid."""
     planned = load_named_station_scenario("explore_planned_tactile")
     result = run_exploration(planned)
     _planned_run_checks(planned, result)
+    directed = run_exploration(load_named_station_scenario("explore_directed_tactile"))
+    assert directed.grasp_lost_at is None and len(directed.planned_moves) >= 2
     figure_eight = run_exploration(load_named_station_scenario("explore_tactile"),
                                    duration=planned.duration)
     assert figure_eight.grasp_lost_at is None
-    assert (result.accuracy["rms_radial_error_rel"]
-            < 0.9 * figure_eight.accuracy["rms_radial_error_rel"]), (
-        result.accuracy, figure_eight.accuracy)
+    for better in (result, directed):
+        assert (better.accuracy["rms_radial_error_rel"]
+                < 0.9 * figure_eight.accuracy["rms_radial_error_rel"]), (
+            better.accuracy, figure_eight.accuracy)

@@ -93,6 +93,7 @@ class ExplorationController(LeafSystem):
         input_ports:
         - upper_centroid_S
         - lower_centroid_S
+        - sweep_orientation (optional)
         output_ports:
         - offset
         - pad_angles
@@ -111,7 +112,10 @@ class ExplorationController(LeafSystem):
     ``theta_k``, and the figure-eight is traversed at ``speed`` (the contact's speed on the
     lower pad; the first second ramps up).  ``theta_k = theta_0 + (k // loops_per_sweep) pi/2 +
     jitter``, with ``theta_0`` and the jitter (standard deviation ``jitter``) drawn from
-    generators keyed by ``(seed, k)`` (nothing random is kept in the Context).
+    generators keyed by ``(seed, k)`` (nothing random is kept in the Context).  If
+    ``sweep_orientation`` (1,) rad is connected, it is evaluated as each figure-eight but the
+    first begins, and where it is finite it is ``theta_k`` instead (the figure-eights directed
+    by a planner: :class:`~drake_dxgrip.planned_exploration.SweepPlanner`).
 
     Each period the contacts measured in the lower pad's frame give ``q = (c_lower - c_upper) /
     2`` (each relative to its own pad axis; ``q = Delta / 2`` for a sphere) and the object's
@@ -182,6 +186,7 @@ class ExplorationController(LeafSystem):
         self._max_offset = float(max_offset)
         self._seed = int(seed)
         self._ports = [self.DeclareVectorInputPort(f"{s}_centroid_S", 3) for s in SIDES]
+        self._orientation_port = self.DeclareVectorInputPort("sweep_orientation", 1)
         x0 = np.zeros(_NX)
         x0[_T0] = np.nan
         self._x = self.DeclareDiscreteState(x0)
@@ -215,7 +220,11 @@ class ExplorationController(LeafSystem):
         # (a generator there would be deep-copied at every update).
         return np.random.default_rng([self._seed, k])
 
-    def _next_theta(self, k: int, theta0: float) -> float:
+    def _next_theta(self, context, k: int, theta0: float) -> float:
+        if self._orientation_port.HasValue(context):
+            chosen = float(self._orientation_port.Eval(context)[0])
+            if math.isfinite(chosen):
+                return chosen
         return (theta0 + (k // self._loops_per_sweep) * 0.5 * math.pi
                 + self._jitter * float(self._random(k).normal()))
 
@@ -249,7 +258,7 @@ class ExplorationController(LeafSystem):
             x[_S] += self._speed * min(1.0, (t - x[_T0]) / 1.0) * dt
             if x[_S] >= self.loop_length:
                 x[_K] += 1.0
-                x[_THETA] = self._next_theta(int(x[_K]), x[_THETA0])
+                x[_THETA] = self._next_theta(context, int(x[_K]), x[_THETA0])
                 x[_TARGET] = self._phi_for(x[_THETA], phi_old)
                 x[_PHASE], x[_S] = _TURN, 0.0
         if x[_PHASE] == _LOOP:

@@ -136,6 +136,33 @@ explore_planned_tactile:
   exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
                 speed: 0.04, update_steps: 4, gait: planned}
 
+# Explore the ellipsoid by figure-eights directed at what is least known, in 10 s.  The
+# figure-eight gait of explore, every figure-eight's orientation chosen from the pose
+# estimate and the posterior of the samples so far (drake_dxgrip.planned_exploration.
+# SweepPlanner; benchmarks/bench_exploration.py --planned).
+explore_directed:
+  object: ellipsoid:0.03,0.025,0.022
+  R_FO_rpy_deg: [0, 0, 0]
+  R_WF_rpy_deg: [0, 0, 0]
+  grasp: {grasp_force: 5.0, admittance: 0.02}
+  duration: 10.0
+  plant_config: {use_sampled_output_ports: true}   # as in explore
+  exploration: {contacts: contact_results, degree: 4, regularization: "1e-6",
+                weighting: directions, speed: 0.04, sweep_radius: 0.017, update_steps: 4,
+                sample_steps: 2, gait: directed}   # as in explore
+
+# The same with intrinsic tactile sensing, the sensors' noise as in explore_tactile.
+explore_directed_tactile:
+  object: ellipsoid:0.03,0.025,0.022
+  R_FO_rpy_deg: [0, 0, 0]
+  R_WF_rpy_deg: [0, 0, 0]
+  grasp: {grasp_force: 5.0, admittance: 0.02}
+  ft_sensor: {noise_std_force: 0.2, noise_std_torque: 0.002, seed: 0}   # as in explore_tactile
+  duration: 10.0
+  plant_config: {use_sampled_output_ports: true}
+  exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
+                speed: 0.04, sweep_radius: 0.017, update_steps: 4, gait: directed}
+
 # The paper's Fig. 16 object (a hemisphere on a 45 deg cone) explored like the ellipsoid.  Its
 # reconstruction misses issue 5's targets (6.5-9 % rms radial error after 20 s): see
 # benchmarks/bench_exploration.py and drake_dxgrip/systems/exploration_gait.py (lying on a
