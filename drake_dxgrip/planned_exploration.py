@@ -396,7 +396,8 @@ def run_planned_exploration(scenario, *, duration: float | None = None, meshcat=
         builder, station, recorder, use_tactile=e.contacts == "tactile",
         period=period * e.update_steps, sample_every=e.sample_steps, start_time=e.start_time,
         degree=e.degree, smoothness_order=e.smoothness_order,
-        regularization=regularization, weighting=e.weighting)
+        regularization=regularization, weighting=e.weighting,
+        centre_correction=e.centre_correction)
     export_all_outputs(builder, station)
     export_all_outputs(builder, recon, "reconstructor.")
     diagram = builder.Build()

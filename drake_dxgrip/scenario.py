@@ -128,6 +128,12 @@ class ExplorationSpec:
     # sample every 2 updates (every update from tactile sensing, whose samples are cheap and
     # noisy): README, "Exploring an object".
     update_steps: int = 1
+    # The reconstructor's centre correction, a gain in [0, 1] (0: off): at every sampling
+    # where the fit of the samples so far is sure of the radius at both contacts, the pose
+    # estimate's origin is moved along the line between them by this times half the
+    # difference of their radial errors against it (its drift along that line moves one
+    # contact's samples in and the other's out: ShapeReconstructor).
+    centre_correction: float = 0.0
     # "figure_eight" (the gait above) or "planned": every roll chosen from the pose
     # estimate and the fit's posterior so far (drake_dxgrip.planned_exploration), within
     # planned_reach (m) of the lower pad's centre, with planned_hold (s) at rest after each,
@@ -470,6 +476,9 @@ def validate_station_scenario(s: StationScenario) -> None:
         raise ScenarioError(f"scenario field 'exploration.gait' must be one of "
                             f"{', '.join(EXPLORATION_GAITS)}, got {e.gait!r}")
     pad = dxgrip_geometry().pad_radius
+    if not 0.0 <= e.centre_correction <= 1.0:
+        raise ScenarioError(f"scenario field 'exploration.centre_correction' must be a gain "
+                            f"in [0, 1], got {e.centre_correction}")
     if not (0 < e.planned_reach < pad and e.planned_hold >= 0
             and e.planned_std_threshold >= 0):
         raise ScenarioError(f"scenario field 'exploration' needs 0 < planned_reach < the pad's "

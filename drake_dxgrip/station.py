@@ -528,7 +528,8 @@ def MakeExplorationDiagram(scenario: StationScenario, sink=None, meshcat=None):
         builder, station, sink, use_tactile=e.contacts == "tactile",
         period=period * e.update_steps, sample_every=e.sample_steps,
         start_time=e.start_time, degree=e.degree, smoothness_order=e.smoothness_order,
-        regularization=check_regularization(e.regularization), weighting=e.weighting)
+        regularization=check_regularization(e.regularization), weighting=e.weighting,
+        centre_correction=e.centre_correction)
     if planner is not None:
         builder.Connect(recon.GetOutputPort("estimated_pose"),
                         planner.GetInputPort("estimated_pose"))

@@ -82,6 +82,7 @@ OneOfEverything:
     planned_reach: 0.013
     planned_hold: 0.08
     planned_std_threshold: 0.0001
+    centre_correction: 0.1
   execution:
     goal_rpy_deg: [10.0, -5.0, 45.0]
     goal_contact: [0.002, -0.001]

@@ -183,21 +183,20 @@ def test_ten_seconds_of_planned_exploration_reconstruct_the_ellipsoid_from_sever
 
 
 @pytest.mark.slow
-def test_planned_and_directed_exploration_with_tactile_sensing_beat_the_figure_eight():
-    """From tactile sensing the planned gait misses issue 14's 2 % in 10 s (1.82 % measured
-    here, 1.0-4.7 % on other ellipsoids, README); the directed figure-eights give 1.25 %
-    (1.2-3.2 % over four seeds and four more starts).  Both do better than the figure-eight
-    gait over the same 10 s on the same ellipsoid and sensors (3.70 %), all against the
-    closed-form ellipsoid."""
+def test_ten_seconds_of_each_gait_with_tactile_sensing_reconstruct_the_ellipsoid_to_2_pct():
+    """Issue 14's 2 % in 10 s from tactile sensing on the scenario's ellipsoid, against the
+    closed-form ellipsoid, for the three gaits with the tactile scenarios' centre correction
+    (1.42 %, 1.81 % and 1.41 % measured for the figure-eight, planned and directed gaits;
+    3.70, 1.82 and 1.25 % without it, README); the grasp held, the planned rolls checked as
+    above."""
     planned = load_named_station_scenario("explore_planned_tactile")
-    result = run_exploration(planned)
-    _planned_run_checks(planned, result)
-    directed = run_exploration(load_named_station_scenario("explore_directed_tactile"))
-    assert directed.grasp_lost_at is None and len(directed.planned_moves) >= 2
-    figure_eight = run_exploration(load_named_station_scenario("explore_tactile"),
-                                   duration=planned.duration)
-    assert figure_eight.grasp_lost_at is None
-    for better in (result, directed):
-        assert (better.accuracy["rms_radial_error_rel"]
-                < 0.9 * figure_eight.accuracy["rms_radial_error_rel"]), (
-            better.accuracy, figure_eight.accuracy)
+    assert planned.exploration.centre_correction > 0
+    results = {"planned": run_exploration(planned)}
+    _planned_run_checks(planned, results["planned"])
+    results["directed"] = run_exploration(load_named_station_scenario("explore_directed_tactile"))
+    assert len(results["directed"].planned_moves) >= 2
+    results["figure-eight"] = run_exploration(load_named_station_scenario("explore_tactile"),
+                                              duration=planned.duration)
+    for name, result in results.items():
+        assert result.grasp_lost_at is None, name
+        assert result.accuracy["rms_radial_error_rel"] < 0.02, (name, result.accuracy)

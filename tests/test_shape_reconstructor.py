@@ -230,3 +230,41 @@ def test_sampling_every_few_updates_keeps_the_estimate_and_thins_the_samples():
     assert np.all(np.abs(radius - r) < 0.35e-3), (radius.min(), radius.max())
     position, angle = light.drift()
     assert position < 0.5e-3 and angle < np.radians(2.0)
+
+
+def test_the_centre_correction_is_a_gain_in_zero_one_and_needs_the_fit():
+    from drake_dxgrip.errors import ScenarioError
+
+    for bad in ("-0.1", "1.5", ".nan"):
+        with pytest.raises(ScenarioError, match=r"'exploration.centre_correction' must be a "
+                                                r"gain in \[0, 1\]"):
+            load_named_station_scenario("explore_tactile",
+                                        f"exploration: {{centre_correction: {bad}}}")
+    with pytest.raises(ExplorationError, match=r"centre_correction must be a gain in \[0, 1\], "
+                                               r"got 2.0"):
+        Run(_sampled_roll_sphere(), centre_correction=2.0)
+    with pytest.raises(ExplorationError, match="centre_correction needs the online fit"):
+        Run(_sampled_roll_sphere(), centre_correction=0.05, degree=None)
+
+
+@pytest.mark.slow
+def test_the_centre_correction_removes_the_tactile_estimates_drift_along_the_contacts():
+    """The tactile estimate's origin drifts along the line between the contacts, and with it
+    the upper samples in and the lower out: on explore_directed_tactile with seed 2, 0.42 mm
+    in 10 s and 2.62 % rms without the correction (README).  With it (the scenario's 0.05)
+    both the drift, against the true pose, and the reconstruction's error, against the
+    closed-form ellipsoid, are less than two thirds of those."""
+    from drake_dxgrip.runs import run_exploration
+
+    results = {}
+    for gain in (0.0, 0.05):
+        scenario = load_named_station_scenario(
+            "explore_directed_tactile",
+            f"exploration: {{seed: 2, centre_correction: {gain}}}")
+        results[gain] = run_exploration(scenario)
+        assert results[gain].grasp_lost_at is None
+    off, on = results[0.0], results[0.05]
+    assert on.drift_position < 2 / 3 * off.drift_position, (on.drift_position,
+                                                            off.drift_position)
+    assert (on.accuracy["rms_radial_error_rel"]
+            < 2 / 3 * off.accuracy["rms_radial_error_rel"]), (on.accuracy, off.accuracy)

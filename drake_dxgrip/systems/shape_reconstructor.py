@@ -33,6 +33,7 @@ from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import LeafSystem
 
 from drake_dxgrip.errors import ExplorationError, ReconstructionError
+from drake_dxgrip.geometry.harmonics import real_spherical_harmonics
 from drake_dxgrip.geometry.lattice import fibonacci_directions
 from drake_dxgrip.geometry.rotations import cross3, exp_so3, log_so3
 from drake_dxgrip.gripper import SIDES, dxgrip_geometry
@@ -51,6 +52,13 @@ _DEPTH, _SINCE = slice(37, 39), 39
 # there to the next update is the average velocity the estimate is propagated with.
 _LAST_T, _PAD_P, _PAD_R, _LAST_C = 40, slice(41, 47), slice(47, 65), slice(65, 71)
 _NX = 71
+
+#: The centre correction (``centre_correction``): its reference fit is solved again every
+#: this many samples, and it corrects once there are this many, at contacts where the
+#: reference's standard deviation of the radius is below CORRECTION_MAX_STD (m) at both.
+CORRECTION_REFRESH = 20
+CORRECTION_MIN_SAMPLES = 300
+CORRECTION_MAX_STD = 2e-4
 
 
 def deepest_contact_point(surface, n_W, line_tolerance: float | None = None,
@@ -218,7 +226,7 @@ class ShapeReconstructor(LeafSystem):
                  pad_modulus: float | None = None,
                  pad_field_depth: float | None = None,
                  coverage_directions: int = 2000, coverage_angle: float = np.radians(8.0),
-                 sample_every: int = 1):
+                 sample_every: int = 1, centre_correction: float = 0.0):
         super().__init__()
         if not period > 0:
             raise ExplorationError(f"period must be positive seconds, got {period}")
@@ -232,6 +240,12 @@ class ShapeReconstructor(LeafSystem):
             raise ExplorationError(f"sample_every must be an integer >= 1 (updates per "
                                    f"sampling), got {sample_every!r}")
         self._sample_every = int(sample_every)
+        if not (math.isfinite(centre_correction) and 0.0 <= centre_correction <= 1.0):
+            raise ExplorationError(f"centre_correction must be a gain in [0, 1], got "
+                                   f"{centre_correction}")
+        if centre_correction > 0 and degree is None:
+            raise ExplorationError("centre_correction needs the online fit (a degree)")
+        self._correction = float(centre_correction)
         self._plant = plant
         self._sink = sink
         self._period = float(period)
@@ -315,6 +329,11 @@ class ShapeReconstructor(LeafSystem):
         if degree is not None:
             fit = OnlineSphericalHarmonicFit(degree, smoothness_order)
             self._fit = self.DeclareAbstractState(AbstractValue.Make(fit))
+            # The centre correction's reference: the fit's coefficients and covariance as last
+            # solved, and the sample count then (NaN: never).
+            reference = np.full(1 + fit.n_coef * (fit.n_coef + 1), np.nan)
+            self._reference = self.DeclareDiscreteState(reference)
+            self._degree = int(degree)
             self.DeclareVectorOutputPort(
                 "coefficients", fit.n_coef, self._calc_coefficients,
                 prerequisites_of_calc={self.abstract_state_ticket(self._fit)})
@@ -474,6 +493,53 @@ class ShapeReconstructor(LeafSystem):
             return 0.0
         return math.sqrt(normal_force * depth / (math.pi * modulus * radius))
 
+    def _corrected_centre(self, context, state, o, R, points, count: int) -> np.ndarray:
+        """The estimate's origin ``o`` (W) corrected towards the surface sampled so far.
+
+        The estimate's origin drifts (integrated from the contacts' velocities), and a drift
+        along the line between the contacts moves the upper samples in and the lower ones
+        out (or the reverse).  Where the reference fit of the samples so far is sure of the
+        radius at both contacts' directions (its standard deviation below
+        :data:`CORRECTION_MAX_STD`), their radial errors ``e_u, e_l`` against it say how far:
+        the origin is moved by ``centre_correction * (e_l - e_u) / 2`` along that line (E's
+        samples from then on move by as much, the pose's rotation is kept).  The reference is
+        the fit solved again every :data:`CORRECTION_REFRESH` samples, and kept in the
+        Context."""
+        ref = state.get_mutable_discrete_state(self._reference)
+        r = ref.get_value()
+        n = (self._degree + 1) ** 2
+        if count >= CORRECTION_MIN_SAMPLES - CORRECTION_REFRESH and not (
+                count < r[0] + CORRECTION_REFRESH):  # NaN (never solved) compares False
+            online = context.get_abstract_state(self._fit).get_value()
+            try:
+                fit = online.solve(self._regularization, weighting=self._weighting,
+                                   min_coverage=0.0)
+            except ReconstructionError:
+                fit = None
+            if fit is not None and np.all(np.isfinite(fit.covariance)):
+                r = np.concatenate([[count], fit.coefficients, fit.covariance.ravel()])
+                ref.SetFromVector(r)
+        if count < CORRECTION_MIN_SAMPLES or not np.isfinite(r[0]):
+            return o
+        p = np.array([R.T @ (c - o) for c in points[:2]])  # upper, lower, in E
+        norms = np.linalg.norm(p, axis=1)
+        if not np.all(norms > 0):
+            return o
+        d = p / norms[:, None]
+        Y = real_spherical_harmonics(self._degree, np.arctan2(d[:, 1], d[:, 0]),
+                                     np.arcsin(np.clip(d[:, 2], -1.0, 1.0)))
+        coefficients, covariance = r[1:1 + n], r[1 + n:].reshape(n, n)
+        std = np.sqrt(np.maximum(np.einsum("ki,ij,kj->k", Y, covariance, Y), 0.0))
+        if not np.all(std < CORRECTION_MAX_STD):
+            return o
+        e = norms - Y @ coefficients  # the radial errors, upper and lower
+        u = p[0] - p[1]
+        length = math.sqrt(float(u @ u))
+        if length == 0.0:
+            return o
+        delta = self._correction * 0.5 * (e[1] - e[0])  # moves the upper sample out by this
+        return o - (delta / length) * (R @ u)
+
     def _keep_last_states(self, context, discrete_state):
         discrete_state.get_mutable_vector(self._previous).SetFromVector(
             context.get_discrete_state(self._latest).get_value())
@@ -561,6 +627,9 @@ class ShapeReconstructor(LeafSystem):
         # Sample at the estimate of this instant.
         x[_SINCE] = 0.0 if sample else x[_SINCE] + 1
         if grasped and sample:
+            if self._correction > 0:
+                o = self._corrected_centre(context, state, o, R, points, int(x[_COUNT]))
+                x[_O] = o
             p_E = np.array([R.T @ (c - o) for c in points])
             x[_PTS] = p_E.ravel()
             more = np.concatenate(extra)

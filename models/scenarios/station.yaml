@@ -106,8 +106,12 @@ explore_tactile:
   ft_sensor: {noise_std_force: 0.2, noise_std_torque: 0.002, seed: 0}
   duration: 20.0
   plant_config: {use_sampled_output_ports: true}   # as in explore
+  # The tactile points' estimate drifts along the line between the contacts (0.4 mm in 10 s,
+  # one contact's samples in and the other's out): the reconstructor corrects its origin
+  # towards the surface sampled so far (ShapeReconstructor; README, "Exploring an object").
   exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
-                speed: 0.04, sweep_radius: 0.017, update_steps: 4}   # as in explore
+                speed: 0.04, sweep_radius: 0.017, update_steps: 4,   # as in explore
+                centre_correction: 0.05}
 
 # Explore the ellipsoid by rolls planned on what is known so far, in 10 s instead of 20.
 # The planned gait (drake_dxgrip.planned_exploration): every roll chosen from the pose
@@ -134,7 +138,7 @@ explore_planned_tactile:
   duration: 10.0
   plant_config: {use_sampled_output_ports: true}
   exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
-                speed: 0.04, update_steps: 4, gait: planned}
+                speed: 0.04, update_steps: 4, gait: planned, centre_correction: 0.05}
 
 # Explore the ellipsoid by figure-eights directed at what is least known, in 10 s.  The
 # figure-eight gait of explore, every figure-eight's orientation chosen from the pose
@@ -161,7 +165,8 @@ explore_directed_tactile:
   duration: 10.0
   plant_config: {use_sampled_output_ports: true}
   exploration: {contacts: tactile, degree: 4, regularization: "1e-6", weighting: directions,
-                speed: 0.04, sweep_radius: 0.017, update_steps: 4, gait: directed}
+                speed: 0.04, sweep_radius: 0.017, update_steps: 4, gait: directed,
+                centre_correction: 0.05}
 
 # The paper's Fig. 16 object (a hemisphere on a 45 deg cone) explored like the ellipsoid.  Its
 # reconstruction misses issue 5's targets (6.5-9 % rms radial error after 20 s): see
