@@ -552,6 +552,10 @@ class SweepPlanner(LeafSystem):
 
     The frame L turns with the pads, and while both turn together the object turns with
     them: the orientation the figure-eight begins from in L is the one it has when chosen.
+
+    Its samples, fit and choices live in the system, not in a Context (as the
+    reconstructor's sink does): a diagram with a planner is for one run
+    (:func:`~drake_dxgrip.station.MakeExplorationDiagram` builds one per run).
     """
 
     def __init__(self, plant, sink=None, *, lobe_radius: float, degree: int = 4,
