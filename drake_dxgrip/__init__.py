@@ -19,15 +19,14 @@ Layers, lowest first; a module imports only from its own layer and the ones belo
    :mod:`~drake_dxgrip.pad_mapping` (a rolling plan mapped onto the jaw offset and the pad
    angles, timed under the joints' limits);
 4. :mod:`~drake_dxgrip.systems`: LeafSystems, one concept a module (controllers, sensors, jaw
-   command, shape reconstructor, exploration gait);
+   command, shape reconstructor, exploration gait, the directed gait's sweep planner);
 5. :mod:`~drake_dxgrip.scenario` (the station scenario) and :mod:`~drake_dxgrip.station`
    (the Diagram builders);
 6. :mod:`~drake_dxgrip.runs`: the only place a ``Simulator`` is made (simulate, measure a
    roll, explore), :mod:`~drake_dxgrip.execution` (a plan executed by the gripper, on the
    runs' simulator and grasp watch, open loop or closed on the measured pose),
    :mod:`~drake_dxgrip.planned_exploration` (exploration whose every roll is planned on
-   what the samples so far say, on the runs' simulator and the execution's command source,
-   and the ``SweepPlanner`` system that aims the figure-eight gait's loops the same way),
+   what the samples so far say, on the runs' simulator and the execution's command source),
    :mod:`~drake_dxgrip.pipeline` (explore, reconstruct, plan on the reconstruction,
    execute), :mod:`~drake_dxgrip.sweep` (the pipeline over a grid or random sample of
    cells, on a process pool or Ray, into a resumable table),

@@ -140,7 +140,7 @@ class ExplorationSpec:
     # until the time is up or no direction's posterior standard deviation of the radius
     # exceeds its median over the sampled directions by planned_std_threshold (m; 0: never).
     # "directed": the figure-eight gait with every figure-eight's orientation chosen from the
-    # pose estimate and the posterior so far (drake_dxgrip.planned_exploration.SweepPlanner).
+    # pose estimate and the posterior so far (drake_dxgrip.systems.sweep_planner.SweepPlanner).
     gait: str = "figure_eight"
     planned_reach: float = 0.012
     planned_hold: float = 0.05

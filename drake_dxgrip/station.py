@@ -69,6 +69,7 @@ from drake_dxgrip.systems.exploration_gait import ExplorationController
 from drake_dxgrip.systems.jaw_command import JawCommand, PadTrajectory
 from drake_dxgrip.systems.sensors import ForceTorqueSensor, IntrinsicTactileSensor
 from drake_dxgrip.systems.shape_reconstructor import ShapeReconstructor
+from drake_dxgrip.systems.sweep_planner import SweepPlanner
 
 
 def task_trajectory(task: TaskSpec, key: str) -> PiecewisePolynomial:
@@ -476,7 +477,7 @@ def MakeExplorationDiagram(scenario: StationScenario, sink=None, meshcat=None):
     (:class:`~drake_dxgrip.systems.exploration_gait.ExplorationController`, seeded with
     ``seed``, driving the station's external jaw offset and pad inputs from the tactile
     centroids; with ``gait: directed`` a
-    :class:`~drake_dxgrip.planned_exploration.SweepPlanner` named ``sweep_planner``, fed the
+    :class:`~drake_dxgrip.systems.sweep_planner.SweepPlanner` named ``sweep_planner``, fed the
     plant's state and the reconstructor's pose estimate and samples, chooses every
     figure-eight's orientation), and the reconstructor's start time, degree, smoothness,
     regularization and weighting.
@@ -514,8 +515,6 @@ def MakeExplorationDiagram(scenario: StationScenario, sink=None, meshcat=None):
     builder.ExportOutput(controller.GetOutputPort("path_point_P"), "explorer.path_point_P")
     planner = None
     if e.gait == "directed":  # every figure-eight's orientation chosen from what is known
-        from drake_dxgrip.planned_exploration import SweepPlanner
-
         planner = builder.AddNamedSystem("sweep_planner", SweepPlanner(
             station.GetSubsystemByName("plant"), sink, lobe_radius=0.5 * e.sweep_radius,
             degree=e.degree, smoothness_order=e.smoothness_order,

@@ -11,7 +11,6 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_dxgrip import planned_exploration as pe
 from drake_dxgrip.errors import ExplorationError
 from drake_dxgrip.geometry import Sphere
 from drake_dxgrip.geometry.lattice import fibonacci_directions
@@ -21,6 +20,7 @@ from drake_dxgrip.rolling import resting_pose, roll_on_plane
 from drake_dxgrip.runs import run_exploration
 from drake_dxgrip.scenario import load_named_station_scenario
 from drake_dxgrip.station import MakeDxGripStation
+from drake_dxgrip.systems import sweep_planner as sp
 from drake_dxgrip.systems.exploration_gait import ExplorationController, figure_eight
 
 LOBE = 0.0075  # the controller's default sweep radius, halved
@@ -83,15 +83,15 @@ def planner_setup():
     q_upper, q_lower = crank_angles_for(0.05, 0.0)
     plant.GetJointByName("upper_crank_joint").set_angle(context, q_upper)
     plant.GetJointByName("lower_crank_joint").set_angle(context, q_lower)
-    X_WL, _ = pe.lower_pad_frame(plant, context)
-    height, offset = pe.half_width_and_offset(plant, context)
+    X_WL, _ = sp.lower_pad_frame(plant, context)
+    height, offset = sp.half_width_and_offset(plant, context)
     assert height == pytest.approx(0.025, abs=1e-9) and abs(offset) < 1e-9
     return plant, context, X_WL
 
 
 def _choose(planner_setup, points_E):
     plant, plant_context, X_WL = planner_setup
-    planner = pe.SweepPlanner(plant, lobe_radius=0.0085)
+    planner = sp.SweepPlanner(plant, lobe_radius=0.0085)
     context = planner.CreateDefaultContext()
     planner.GetInputPort("state").FixValue(
         context, plant.GetPositionsAndVelocities(plant_context))
@@ -126,7 +126,7 @@ def test_the_planner_rolls_a_contact_into_the_one_unsampled_cap(planner_setup, a
 
     def closest(th):  # the lower contact's least angle to the cap's centre, deg
         X, least = resting_pose(sphere, [0.0, 0.0], np.eye(3)), 180.0
-        for _ in range(pe.SWEEP_LOOKAHEAD):
+        for _ in range(sp.SWEEP_LOOKAHEAD):
             rolled = roll_on_plane(sphere, X, loop @ rot2(th).T)
             X = rolled.X_PO
             for state in rolled.states:
@@ -144,7 +144,7 @@ def test_the_planner_leaves_the_choice_to_the_controller_until_it_has_samples(pl
     theta, planner = _choose(planner_setup, np.zeros((0, 3)))
     assert np.isnan(theta) and planner.choices == []
     with pytest.raises(ExplorationError, match="lobe_radius -0.001 m must be positive"):
-        pe.SweepPlanner(planner_setup[0], lobe_radius=-0.001)
+        sp.SweepPlanner(planner_setup[0], lobe_radius=-0.001)
 
 
 @pytest.mark.slow

@@ -17,6 +17,7 @@ from drake_dxgrip.reconstruction.online import OnlineSphericalHarmonicFit
 from drake_dxgrip.rolling import resting_pose, roll_on_plane
 from drake_dxgrip.runs import run_exploration
 from drake_dxgrip.scenario import load_named_station_scenario, validate_station_scenario
+from drake_dxgrip.systems import sweep_planner as sp
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -31,20 +32,20 @@ def test_the_predicted_roll_is_montanas_rolling_along_the_predicted_contact_path
     r = rng.uniform(0.015, 0.035)
     R_LE = Rotation.random(random_state=seed).as_matrix()
     s = rng.uniform(-0.012, 0.012, 2)
-    sphere = pe.QuadricModel.sphere(r)
+    sphere = sp.QuadricModel.sphere(r)
     turn = Rotation.from_rotvec(np.array([-s[1], s[0], 0.0]) / r).as_matrix()
-    np.testing.assert_allclose(pe.predicted_rolls(sphere, R_LE, s, 7)[0, -1], turn @ R_LE,
+    np.testing.assert_allclose(sp.predicted_rolls(sphere, R_LE, s, 7)[0, -1], turn @ R_LE,
                                atol=1e-12)
     axes = np.sort(rng.uniform(0.020, 0.035, 3))[::-1]
     R_EQ = Rotation.random(random_state=seed + 10).as_matrix()
-    model = pe.QuadricModel(R_EQ @ np.diag(axes**2) @ R_EQ.T)
+    model = sp.QuadricModel(R_EQ @ np.diag(axes**2) @ R_EQ.T)
     surface = Ellipsoid(*axes)
     x0 = rng.uniform(-0.004, 0.004, 2)
 
     def errors(steps):
-        R = pe.predicted_rolls(model, R_LE, s, steps)[0]
+        R = sp.predicted_rolls(model, R_LE, s, steps)[0]
         f = np.linspace(0.0, 1.0, steps + 1)[:, None]
-        contacts = x0 + f * s + pe.contact_offsets(model, R)
+        contacts = x0 + f * s + sp.contact_offsets(model, R)
         X_LQ = resting_pose(surface, contacts[0], R_LE @ R_EQ)
         np.testing.assert_allclose(X_LQ.translation()[:2], x0, atol=1e-12)
         rolled = roll_on_plane(surface, X_LQ, contacts, rtol=1e-12, atol=1e-14).X_PO
@@ -63,13 +64,13 @@ def test_the_model_is_the_ellipsoid_through_the_samples_or_the_grasp_sphere():
     R = Rotation.random(random_state=4).as_matrix()
     axes = np.array([0.032, 0.026, 0.021])
     B = R @ np.diag(axes**2) @ R.T
-    points = pe.QuadricModel(B).contact_points(fibonacci_directions(500))
-    model = pe.QuadricModel.from_points(points, 0.022)
+    points = sp.QuadricModel(B).contact_points(fibonacci_directions(500))
+    model = sp.QuadricModel.from_points(points, 0.022)
     np.testing.assert_allclose(np.sqrt(np.linalg.eigvalsh(model.B)), np.sort(axes), rtol=0.02)
-    np.testing.assert_allclose(pe.QuadricModel.from_points(points[:50], 0.022).B,
+    np.testing.assert_allclose(sp.QuadricModel.from_points(points[:50], 0.022).B,
                                0.022**2 * np.eye(3))
     long = np.column_stack([points[:, :2], 3.0 * points[:, 2:]])  # beyond twice 22 mm
-    np.testing.assert_allclose(pe.QuadricModel.from_points(long, 0.022).B, 0.022**2 * np.eye(3))
+    np.testing.assert_allclose(sp.QuadricModel.from_points(long, 0.022).B, 0.022**2 * np.eye(3))
     n = np.array([0.6, 0.0, -0.8])
     assert model.scaled_to(n, 0.025).heights(n[None])[0] == pytest.approx(0.025, rel=1e-12)
 
@@ -95,18 +96,18 @@ def test_the_unknown_ness_is_the_posterior_where_it_can_be_fitted_else_the_gaps(
     points = 0.025 * d[d[:, 2] < -0.7]
     few = OnlineSphericalHarmonicFit(8)
     few.add(points[:10])
-    u, kind = pe.unknown_ness(few, 1e-6, "directions", directions, points[:10])
+    u, kind = sp.unknown_ness(few, 1e-6, "directions", directions, points[:10])
     assert kind == "occupancy"
-    near = (directions @ (points[:10] / 0.025).T).max(axis=1) > np.cos(pe.FOOTPRINT)
+    near = (directions @ (points[:10] / 0.025).T).max(axis=1) > np.cos(sp.FOOTPRINT)
     np.testing.assert_array_equal(u, (~near).astype(float))
     many = OnlineSphericalHarmonicFit(8)
     many.add(points)
-    u, kind = pe.unknown_ness(many, 1e-6, "directions", directions, points)
+    u, kind = sp.unknown_ness(many, 1e-6, "directions", directions, points)
     assert kind == "posterior"
     fit = many.solve(1e-6, weighting="directions", min_coverage=0.0)
     std = fit.radius_std(np.arctan2(directions[:, 1], directions[:, 0]),
                          np.arcsin(directions[:, 2]))
-    sampled = (directions @ (points / 0.025).T).max(axis=1) > np.cos(pe.FOOTPRINT)
+    sampled = (directions @ (points / 0.025).T).max(axis=1) > np.cos(sp.FOOTPRINT)
     assert np.mean(u[sampled] == 0.0) >= 0.5
     np.testing.assert_allclose(u[~sampled], np.maximum(std[~sampled]
                                                        - np.median(std[sampled]), 0.0))
@@ -125,8 +126,8 @@ def test_the_chosen_roll_brings_the_one_unknown_direction_into_contact(seed):
     c0 = rng.uniform(-0.004, 0.004, 2)
     angle = rng.uniform(-np.pi, np.pi)
     target_end = 0.010 * np.array([np.cos(angle), np.sin(angle)])
-    model = pe.QuadricModel.sphere(r)
-    R_end = pe.predicted_rolls(model, R_LE, target_end - c0, 10)[0, -1]
+    model = sp.QuadricModel.sphere(r)
+    R_end = sp.predicted_rolls(model, R_LE, target_end - c0, 10)[0, -1]
     target = -R_end[2]  # the lower contact's direction in E after that roll
     directions = fibonacci_directions(600)
     unknown = (directions @ target > np.cos(np.radians(6.0))).astype(float)
@@ -135,9 +136,9 @@ def test_the_chosen_roll_brings_the_one_unknown_direction_into_contact(seed):
         speed=0.04)[0]
     assert best_value > 0 and not back
     np.testing.assert_allclose(contact_end, best_end, atol=1e-12)  # a sphere's foot
-    path = pe.predicted_rolls(model, R_LE, best_end - c0, 200)[0]
+    path = sp.predicted_rolls(model, R_LE, best_end - c0, 200)[0]
     closest = np.degrees(np.arccos(np.clip((-path[:, 2, :] @ target).max(), -1.0, 1.0)))
-    assert closest < np.degrees(pe.FOOTPRINT), closest
+    assert closest < np.degrees(sp.FOOTPRINT), closest
 
 
 def test_the_gait_and_its_settings_are_checked():

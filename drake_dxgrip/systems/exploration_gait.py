@@ -115,7 +115,7 @@ class ExplorationController(LeafSystem):
     generators keyed by ``(seed, k)`` (nothing random is kept in the Context).  If
     ``sweep_orientation`` (1,) rad is connected, it is evaluated as each figure-eight but the
     first begins, and where it is finite it is ``theta_k`` instead (the figure-eights directed
-    by a planner: :class:`~drake_dxgrip.planned_exploration.SweepPlanner`).
+    by a planner: :class:`~drake_dxgrip.systems.sweep_planner.SweepPlanner`).
 
     Each period the contacts measured in the lower pad's frame give ``q = (c_lower - c_upper) /
     2`` (each relative to its own pad axis; ``q = Delta / 2`` for a sphere) and the object's
