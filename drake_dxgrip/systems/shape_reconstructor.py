@@ -329,11 +329,13 @@ class ShapeReconstructor(LeafSystem):
         if degree is not None:
             fit = OnlineSphericalHarmonicFit(degree, smoothness_order)
             self._fit = self.DeclareAbstractState(AbstractValue.Make(fit))
-            # The centre correction's reference: the fit's coefficients and covariance as last
-            # solved, and the sample count then (NaN: never).
-            reference = np.full(1 + fit.n_coef * (fit.n_coef + 1), np.nan)
-            self._reference = self.DeclareDiscreteState(reference)
-            self._degree = int(degree)
+            if self._correction > 0:
+                # The centre correction's reference: the fit's coefficients and covariance as
+                # last solved, and the sample count then (NaN: never).  Only with the
+                # correction: the whole state is copied at every update.
+                reference = np.full(1 + fit.n_coef * (fit.n_coef + 1), np.nan)
+                self._reference = self.DeclareDiscreteState(reference)
+                self._degree = int(degree)
             self.DeclareVectorOutputPort(
                 "coefficients", fit.n_coef, self._calc_coefficients,
                 prerequisites_of_calc={self.abstract_state_ticket(self._fit)})
