@@ -270,7 +270,39 @@ def gaits_table(objects, duration: float, reach: float | None, targets) -> int:
           "L if the grasp was lost; failed: no fit (the run's fit_error).  Targets (planned and "
           f"directed, in {duration:g} s): {100 * targets[0]:g} % exact, "
           f"{100 * targets[1]:g} % tactile.")
+    _true_pose_table(objects, gaits, rows, duration, reach)
     return missed
+
+
+def _true_pose_table(objects, gaits, rows, duration, reach) -> None:
+    """The same runs' samples placed by the object's true pose instead of the estimate
+    (``true_pose_rms_radial_error_rel``): the error the coverage alone leaves."""
+    print()
+    print("the same samples placed by the true pose (the coverage's share; the rest of the "
+          "error above is the pose estimate's)")
+    head = f"{'object (start R_FO)':44s} " + " ".join(
+        f"{label + ' ' + contacts:>24s}" for label, *_ in gaits
+        for contacts in ("exact", "tactile"))
+    print(head)
+    print("-" * len(head))
+    columns: dict = {}
+    for spec in objects:
+        cells = []
+        for _, *names in gaits:
+            for name in names:
+                value = rows[(name, spec, duration, reach)].get("true_pose_rms_radial_error_rel")
+                if value is None:
+                    cells.append(f"{'-':>24s}")
+                    continue
+                columns.setdefault(name, []).append(value)
+                cells.append(f"{100 * value:6.2f}%".rjust(24))
+        label = spec[0] + ("" if spec[1] is None else
+                           " rpy " + " ".join(f"{v:g}" for v in spec[1]))
+        print(f"{label:44s} " + " ".join(cells))
+    for stat, fn in (("median", np.median), ("worst", np.max)):
+        print(f"{stat:44s} " + " ".join(
+            f"{100 * fn(columns.get(name, [np.nan])):6.2f}%".rjust(24)
+            for _, *names in gaits for name in names))
 
 
 def main(argv=None) -> int:

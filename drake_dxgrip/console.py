@@ -150,6 +150,11 @@ def explore_text(summary: dict) -> str:
                                      f"{max_err * 1e3:.3f} mm"))
         rows.append(("Hausdorff distance", f"{hausdorff * 1e3:.3f} mm "
                                            f"({hausdorff_rel * 100:.2f} %)"))
+    (true_pose,) = take("true_pose_rms_radial_error_rel")
+    if true_pose is not None:
+        rows.append(("by the true pose", f"rms {true_pose * 100:.2f} % with the same samples "
+                                         f"placed by the object's true pose (the coverage's "
+                                         f"share; the rest is the pose estimate's)"))
     drift_p, drift_a = take("pose_drift_position_m", "pose_drift_angle_rad")
     if drift_p is not None:
         rows.append(("pose-estimate drift", f"{drift_p * 1e3:.2f} mm, "

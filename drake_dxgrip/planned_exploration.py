@@ -70,6 +70,7 @@ from drake_dxgrip.reconstruction import check_regularization
 from drake_dxgrip.reconstruction.online import OnlineSphericalHarmonicFit
 from drake_dxgrip.runs import (
     ExplorationResult,
+    _EstimateLog,
     _GraspWatch,
     _MeshcatSession,
     advance,
@@ -225,9 +226,11 @@ def run_planned_exploration(scenario, *, duration: float | None = None, meshcat=
     directions_E = fibonacci_directions(SCORED_DIRECTIONS)
     poses, history, moves = {}, [], []
     watch = _GraspWatch(diagram, plant, scenario, grasp, stop_when_lost=True)
+    estimates = _EstimateLog(recon, recon_context)
 
     def monitor(root):
         poses[round(root.get_time(), 9)] = plant.EvalBodyPoseInWorld(plant_context, body)
+        estimates()
         return watch(root)
 
     def record_history(t):
@@ -323,7 +326,8 @@ def run_planned_exploration(scenario, *, duration: float | None = None, meshcat=
                     after_chunk=record_history)
     wall = time.perf_counter() - start
     result = finish_exploration(scenario, simulator, recon, recorder, poses, watch, grasp,
-                                wall=wall, history=history, beyond_at=None)
+                                wall=wall, history=history, beyond_at=None,
+                                estimates=estimates)
     result.planned_moves = moves
     result.planning_time = planning
     return result

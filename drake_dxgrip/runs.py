@@ -36,7 +36,11 @@ from drake_dxgrip.errors import (
 )
 from drake_dxgrip.objects import parse_object_spec
 from drake_dxgrip.outputs import write_atomically
-from drake_dxgrip.reconstruction import FitResult, check_regularization
+from drake_dxgrip.reconstruction import (
+    FitResult,
+    check_regularization,
+    fit_spherical_harmonics,
+)
 from drake_dxgrip.reconstruction.evaluation import evaluate_reconstruction, reconstruction_mesh
 from drake_dxgrip.scenario import GraspStart, StationScenario, check_grasp_can_form
 from drake_dxgrip.station import MakeDxGripStation, MakeExplorationDiagram, station_plant
@@ -102,6 +106,58 @@ class _MeshcatSession:
 def _world_poses(plant, plant_context) -> dict:
     return {b: plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName(b))
             for b in REPORTED_BODIES}
+
+
+class _EstimateLog:
+    """The pose estimate at every sampling, for :func:`true_pose_error`: call it from a
+    simulator monitor (every step; a reconstructor samples at most once per step)."""
+
+    def __init__(self, recon, recon_context):
+        self._recon, self._context = recon, recon_context
+        self._count = recon.GetOutputPort("sample_count")
+        self._pose = recon.GetOutputPort("estimated_pose")
+        self._last = 0
+        #: (samples so far, the estimate's time s, X_WE) after every sampling.
+        self.entries: list[tuple[int, float, RigidTransform]] = []
+
+    def __call__(self) -> None:
+        count = int(self._count.Eval(self._context)[0])
+        if count != self._last:
+            self._last = count
+            # A copy: Eval gives the output's cached value, which the next update overwrites.
+            self.entries.append((count, self._recon.estimate_time(self._context),
+                                 RigidTransform(self._pose.Eval(self._context))))
+
+
+def true_pose_error(scenario, recorder: SampleRecorder, estimates: _EstimateLog,
+                    poses: dict, X_OE: RigidTransform) -> float | None:
+    """The rms radial error (relative) of the same fit of the same samples, each placed in
+    E by the object's true pose at its time instead of the estimate's
+    (``X_EO X_WO(t)^-1 X_WE(t) p_E``): what the exploration's coverage alone leaves, the
+    rest of the error being the pose estimate's drift.  None when it cannot be told (a
+    sampling the monitor did not see, no fit)."""
+    e = scenario.exploration
+    boundaries = np.cumsum(recorder.chunk_sizes).tolist()
+    if not boundaries or boundaries != [n for n, _, _ in estimates.entries]:
+        return None
+    X_EO = X_OE.inverse()
+    points = recorder.points_E
+    placed, start = [], 0
+    for stop, t, X_WE in estimates.entries:
+        X_WO = poses.get(round(t, 9))
+        if X_WO is None:
+            return None
+        X = X_EO @ X_WO.inverse() @ X_WE
+        placed.append(points[start:stop] @ X.rotation().matrix().T + X.translation())
+        start = stop
+    try:
+        fit = fit_spherical_harmonics(np.concatenate(placed), e.degree,
+                                      check_regularization(e.regularization),
+                                      e.smoothness_order, weighting=e.weighting)
+        return float(evaluate_reconstruction(fit, X_OE, scenario.object)
+                     ["rms_radial_error_rel"])
+    except (ReconstructionError, ExplorationError):
+        return None
 
 
 class _GraspWatch:
@@ -430,6 +486,9 @@ class ExplorationResult(GraspOutcome):
     # the unknown-ness's kind), and the seconds spent choosing them.
     planned_moves: list = field(default_factory=list)
     planning_time: float = 0.0
+    # The rms radial error (relative) of the same samples placed by the true pose instead of
+    # the estimate (true_pose_error): the coverage's share of accuracy["rms_radial_error_rel"].
+    true_pose_error: float | None = None
 
     @property
     def samples(self) -> int:
@@ -457,6 +516,7 @@ class ExplorationResult(GraspOutcome):
                         "residual_rms_m": self.fit.residual_rms,
                         "fit_warnings": list(self.fit.warnings) or None})
         out.update(self.accuracy)
+        out["true_pose_rms_radial_error_rel"] = self.true_pose_error
         return out
 
 
@@ -504,11 +564,13 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     beyond = []
     history = []
     watch = _GraspWatch(diagram, plant, scenario, grasp, stop_when_lost=True)
+    estimates = _EstimateLog(recon, recon_context)
 
     def monitor(root):
-        # The object's pose at every step: the estimate's start and end are compared with
-        # the poses at their own times.
+        # The object's pose at every step: the estimate's start and end (and every sampling:
+        # true_pose_error) are compared with the poses at their own times.
         poses[round(root.get_time(), 9)] = plant.EvalBodyPoseInWorld(plant_context, body)
+        estimates()
         if not beyond and limits_port.Eval(root)[0] > 0.5:
             beyond.append(root.get_time())
         return watch(root)
@@ -524,7 +586,7 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
     wall = time.perf_counter() - start
     result = finish_exploration(scenario, simulator, recon, recorder, poses, watch, grasp,
                                 wall=wall, history=history,
-                                beyond_at=beyond[0] if beyond else None)
+                                beyond_at=beyond[0] if beyond else None, estimates=estimates)
     if e.gait == "directed":  # the figure-eights' orientations, as chosen
         planner = diagram.GetSubsystemByName("sweep_planner")
         result.planned_moves, result.planning_time = planner.choices, planner.planning_time
@@ -532,12 +594,12 @@ def run_exploration(scenario, *, duration: float | None = None, meshcat=None,
 
 
 def finish_exploration(scenario, simulator, recon, recorder, poses: dict, watch, grasp, *,
-                       wall: float, history: list, beyond_at: float | None
-                       ) -> ExplorationResult:
-    """The fit of an exploration that has run (either gait), evaluated against the true
+                       wall: float, history: list, beyond_at: float | None,
+                       estimates: _EstimateLog | None = None) -> ExplorationResult:
+    """The fit of an exploration that has run (any gait), evaluated against the true
     object: ``poses`` maps simulated times (rounded to 1e-9 s) to the object's true world
-    pose, for the estimate's start and end to be compared with the poses at their own
-    times."""
+    pose, for the estimate's start and end (and with ``estimates``, every sampling:
+    :func:`true_pose_error`) to be compared with the poses at their own times."""
     e = scenario.exploration
     context = simulator.get_context()
     recon_context = recon.GetMyContextFromRoot(context)
@@ -548,7 +610,7 @@ def finish_exploration(scenario, simulator, recon, recorder, poses: dict, watch,
     if not math.isnan(t0):
         X_OE = poses[round(t0, 9)].inverse() @ recon.GetOutputPort(
             "initial_estimate").Eval(recon_context)
-        X_WE = recon.GetOutputPort("estimated_pose").Eval(recon_context)
+        X_WE = RigidTransform(recon.GetOutputPort("estimated_pose").Eval(recon_context))
         X_WE_true = poses[round(recon.estimate_time(recon_context), 9)] @ X_OE
         drift = (float(np.linalg.norm(X_WE.translation() - X_WE_true.translation())),
                  float((X_WE_true.rotation().inverse() @ X_WE.rotation()).ToAngleAxis()
@@ -564,6 +626,9 @@ def finish_exploration(scenario, simulator, recon, recorder, poses: dict, watch,
             accuracy = evaluate_reconstruction(fit, X_OE, scenario.object)
         except ExplorationError as exc:
             fit_error = str(exc)
+    true_error = None
+    if estimates is not None and X_OE is not None and accuracy:
+        true_error = true_pose_error(scenario, recorder, estimates, poses, X_OE)
     return ExplorationResult(fit=fit, fit_error=fit_error, points_E=recorder.points_E,
                              X_OE=X_OE, X_WE=X_WE, duration=context.get_time(),
                              grasp_lost_at=watch.lost_at,
@@ -575,7 +640,8 @@ def finish_exploration(scenario, simulator, recon, recorder, poses: dict, watch,
                              grasp_failure=watch.failure(context),
                              object_width=grasp.width,
                              initial_separation=grasp.separation,
-                             grasp_lost_reason=watch.lost_reason)
+                             grasp_lost_reason=watch.lost_reason,
+                             true_pose_error=true_error)
 
 
 def show_reconstruction(meshcat, result: ExplorationResult, path: str = "reconstruction"):

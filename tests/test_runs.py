@@ -3,12 +3,17 @@ held sphere, and the exploration targets of issue 5 against the true ellipsoid."
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import ExtractSimulatorConfig
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, Integrator
 
 from drake_dxgrip import runs
+from drake_dxgrip.geometry.lattice import fibonacci_directions
+from drake_dxgrip.reconstruction import fit_spherical_harmonics
+from drake_dxgrip.reconstruction.evaluation import evaluate_reconstruction
 from drake_dxgrip.scenario import StationScenario, load_named_station_scenario
+from drake_dxgrip.systems.shape_reconstructor import SampleRecorder
 
 
 class InitializationCounter(LeafSystem):
@@ -95,3 +100,44 @@ def test_twenty_seconds_of_exploration_reconstruct_the_ellipsoid(name, target):
     # for different noise draws, against 0.1-0.3 mm from exact contacts.
     assert result.drift_position < (1e-3 if name == "explore" else 2.5e-3)
     assert result.drift_angle < np.radians(6.0)
+    # The same samples placed by the true pose: the coverage alone meets the target too.
+    assert result.true_pose_error is not None and result.true_pose_error < target
+
+
+class _Entries:
+    """What :func:`runs.true_pose_error` reads of an estimate log."""
+
+    def __init__(self):
+        self.entries = []
+
+
+def test_the_true_pose_error_places_the_samples_by_the_true_pose():
+    """A 20 mm sphere rolled about turning axes, sampled in pairs of antipodal contacts, with
+    an estimate that drifts to 3 mm and 30 deg: the samples in E fit badly, but placed by the
+    true pose they are exactly the sphere (closed form: its radius in every direction), and a
+    sampling the log missed gives None instead of a misplaced figure."""
+    scenario = load_named_station_scenario("explore", "{object: 'sphere:0.02'}")
+    radius = 0.02
+    directions = fibonacci_directions(400)
+    X_OE = RigidTransform(RollPitchYaw(0.1, -0.2, 0.3), [1e-3, -2e-3, 0.5e-3])
+    recorder, log, poses = SampleRecorder(), _Entries(), {}
+    count = 0
+    for k, u in enumerate(directions[:200]):
+        t = 0.01 * k
+        s = k / 199
+        X_WO = RigidTransform(RollPitchYaw(2.0 * s, np.sin(3 * s), 0.5 * s),
+                              [0.1 + 0.02 * s, 0.01 * np.sin(5 * s), 0.0])
+        X_drift = RigidTransform(RollPitchYaw(np.radians(30) * s, 0.0, np.radians(10) * s),
+                                 [3e-3 * s, 0.0, -1e-3 * s])
+        X_WE = X_WO @ X_OE @ X_drift
+        p_W = np.array([X_WO @ (radius * u), X_WO @ (-radius * u)])
+        recorder.add(np.array([X_WE.inverse() @ p for p in p_W]))
+        count += 2
+        log.entries.append((count, t, X_WE))
+        poses[round(t, 9)] = X_WO
+    drifted = fit_spherical_harmonics(recorder.points_E, 4, 1e-6, 1, weighting="directions")
+    assert evaluate_reconstruction(drifted, X_OE, scenario.object)["rms_radial_error_rel"] > 0.02
+    error = runs.true_pose_error(scenario, recorder, log, poses, X_OE)
+    assert error is not None and error < 1e-5, error  # 1.7e-6: the ray exits' tolerance
+    log.entries.pop(57)  # a sampling not seen: the samples cannot be placed
+    assert runs.true_pose_error(scenario, recorder, log, poses, X_OE) is None

@@ -664,6 +664,11 @@ class SampleRecorder:
         self._chunks.append(np.array(points_E, dtype=float).reshape(-1, 3))
 
     @property
+    def chunk_sizes(self) -> list[int]:
+        """How many samples each call to :meth:`add` brought (one call per sampling)."""
+        return [len(c) for c in self._chunks]
+
+    @property
     def points_E(self) -> np.ndarray:
         """(n, 3) float: every sample so far."""
         return np.concatenate(self._chunks) if self._chunks else np.zeros((0, 3))
