@@ -216,6 +216,19 @@ def cone_table(duration: float, reach: float | None = None) -> int:
                        (0.03, 0.05))
 
 
+def _label(spec) -> str:
+    """A gaits table's row label: the object and its start R_FO (rpy, degrees), if any."""
+    return spec[0] + ("" if spec[1] is None else " rpy " + " ".join(f"{v:g}" for v in spec[1]))
+
+
+def _print_head(gaits) -> None:
+    head = f"{'object (start R_FO)':44s} " + " ".join(
+        f"{label + ' ' + contacts:>24s}" for label, *_ in gaits
+        for contacts in ("exact", "tactile"))
+    print(head)
+    print("-" * len(head))
+
+
 def gaits_table(objects, duration: float, reach: float | None, targets) -> int:
     """The three gaits, exact and tactile, on ``objects`` ((spec, R_FO rpy or None)), two runs
     side by side; returns the number of planned and directed runs that miss ``targets``
@@ -231,11 +244,7 @@ def gaits_table(objects, duration: float, reach: float | None, targets) -> int:
     wall = time.perf_counter() - start
     print(f"\ngaits: {duration:g} s simulated per run, two runs side by side ({wall:.0f} s "
           f"wall); planned reach {'the scenario' + chr(39) + 's' if reach is None else reach}")
-    head = f"{'object (start R_FO)':44s} " + " ".join(
-        f"{label + ' ' + contacts:>24s}" for label, *_ in gaits
-        for contacts in ("exact", "tactile"))
-    print(head)
-    print("-" * len(head))
+    _print_head(gaits)
     columns: dict = {}
     missed = 0
     for spec in objects:
@@ -253,9 +262,7 @@ def gaits_table(objects, duration: float, reach: float | None, targets) -> int:
                 missed += label != "figure-eight" and (err > target or lost == "L")
                 cells.append(f"{100 * err:6.2f}% {drift:4.1f}d {s['realtime_rate']:4.2f}x"
                              f"{lost:>2s}".rjust(24))
-        label = spec[0] + ("" if spec[1] is None else
-                           " rpy " + " ".join(f"{v:g}" for v in spec[1]))
-        print(f"{label:44s} " + " ".join(cells))
+        print(f"{_label(spec):44s} " + " ".join(cells))
     for stat, fn in (("median", np.median), ("worst", np.max)):
         cells = []
         for _, *names in gaits:
@@ -280,11 +287,7 @@ def _true_pose_table(objects, gaits, rows, duration, reach) -> None:
     print()
     print("the same samples placed by the true pose (the coverage's share; the rest of the "
           "error above is the pose estimate's)")
-    head = f"{'object (start R_FO)':44s} " + " ".join(
-        f"{label + ' ' + contacts:>24s}" for label, *_ in gaits
-        for contacts in ("exact", "tactile"))
-    print(head)
-    print("-" * len(head))
+    _print_head(gaits)
     columns: dict = {}
     for spec in objects:
         cells = []
@@ -296,9 +299,7 @@ def _true_pose_table(objects, gaits, rows, duration, reach) -> None:
                     continue
                 columns.setdefault(name, []).append(value)
                 cells.append(f"{100 * value:6.2f}%".rjust(24))
-        label = spec[0] + ("" if spec[1] is None else
-                           " rpy " + " ".join(f"{v:g}" for v in spec[1]))
-        print(f"{label:44s} " + " ".join(cells))
+        print(f"{_label(spec):44s} " + " ".join(cells))
     for stat, fn in (("median", np.median), ("worst", np.max)):
         print(f"{stat:44s} " + " ".join(
             f"{100 * fn(columns.get(name, [np.nan])):6.2f}%".rjust(24)

@@ -41,7 +41,11 @@ from drake_dxgrip.reconstruction import (
     check_regularization,
     fit_spherical_harmonics,
 )
-from drake_dxgrip.reconstruction.evaluation import evaluate_reconstruction, reconstruction_mesh
+from drake_dxgrip.reconstruction.evaluation import (
+    evaluate_reconstruction,
+    radial_errors,
+    reconstruction_mesh,
+)
 from drake_dxgrip.scenario import GraspStart, StationScenario, check_grasp_can_form
 from drake_dxgrip.station import MakeDxGripStation, MakeExplorationDiagram, station_plant
 from drake_dxgrip.systems.shape_reconstructor import SampleRecorder
@@ -154,10 +158,10 @@ def true_pose_error(scenario, recorder: SampleRecorder, estimates: _EstimateLog,
         fit = fit_spherical_harmonics(np.concatenate(placed), e.degree,
                                       check_regularization(e.regularization),
                                       e.smoothness_order, weighting=e.weighting)
-        return float(evaluate_reconstruction(fit, X_OE, scenario.object)
-                     ["rms_radial_error_rel"])
+        error, rho = radial_errors(fit, X_OE, scenario.object)
     except (ReconstructionError, ExplorationError):
         return None
+    return float(np.sqrt(np.mean(error**2)) / np.mean(rho))
 
 
 class _GraspWatch:

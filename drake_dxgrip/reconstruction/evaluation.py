@@ -74,6 +74,15 @@ def ray_exit(fit: FitResult, X_OE: RigidTransform, directions_O) -> np.ndarray:
     return 0.5 * (lo + hi)
 
 
+def radial_errors(fit: FitResult, X_OE: RigidTransform, spec) -> tuple[np.ndarray, np.ndarray]:
+    """The fit's radial error (m) along 2000 Fibonacci directions from O's origin (its ray exit
+    less the true radius), and the true radii (m) there: :func:`evaluate_reconstruction`'s
+    ``rms_radial_error`` is the first's rms, ``mean_radius`` the second's mean."""
+    d = fibonacci_directions(2000)
+    rho = true_radius(spec, d)
+    return ray_exit(fit, X_OE, d) - rho, rho
+
+
 def evaluate_reconstruction(fit: FitResult, X_OE: RigidTransform, spec) -> dict:
     """Accuracy of a fit (in E) against the true object (in O); see the module docstring.
 
@@ -85,9 +94,7 @@ def evaluate_reconstruction(fit: FitResult, X_OE: RigidTransform, spec) -> dict:
     """
     from scipy.spatial import cKDTree
 
-    d = fibonacci_directions(2000)
-    rho = true_radius(spec, d)
-    error = ray_exit(fit, X_OE, d) - rho
+    error, rho = radial_errors(fit, X_OE, spec)
     dense = fibonacci_directions(10242)
     true_points = true_radius(spec, dense)[:, None] * dense
     fit_points = ray_exit(fit, X_OE, dense)[:, None] * dense
